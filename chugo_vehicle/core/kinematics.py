@@ -1,0 +1,280 @@
+"""Body-configuration-aware wheel kinematics (Chugo et al. 2009, section 3.3).
+
+The vehicle is a planar two-link chain in its x–z plane: the rear link carries the rear and
+(for the prototype) the middle axle line, the front link hangs on passive joint 1. Each axle
+line moves along the tangent of the ground it touches, at the contact angle α of its group.
+Because each link is rigid, the velocity components along a link agree at both of its ends.
+That gives every group's axle speed as a multiple ``k_g(q)`` of the reference (middle) axle's
+speed — the generalisation of the paper's eqs. (6)–(9). ``docs/kinematics.md`` derives it.
+
+Angles are the paper's elevation angles (positive nose-up / ground rising ahead); see
+``docs/interfaces.md`` for their relation to REP-103 pitch.
+
+Symbols: K(q) (n × 3) maps the body twist [ẋ, ẏ, θ̇] to wheel angular velocities
+(eqs. 15–16); J(q) (3 × n) is its least-squares left inverse, used for odometry (eq. 13).
+ẋ is the speed of the reference (middle) axle along its ground tangent [m/s]; ẏ the lateral
+speed [m/s]; θ̇ the yaw rate about the vertical through the reference axle [rad/s].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import enum
+import math
+from typing import Sequence
+
+import numpy as np
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
+
+#: Default smallest |cos| allowed in a group-ratio denominator (ratio bound 1/0.2 = 5).
+DEFAULT_MIN_COS = 0.2
+
+
+class ReferenceModel(enum.Enum):
+    """Which body configuration the references are computed from."""
+
+    PROPOSED = 'proposed'   # the estimated configuration
+    FIXED = 'fixed'         # the flat model whatever the body does (the paper's baseline)
+    ORACLE = 'oracle'       # the simulator's ground truth (evaluation only)
+
+    @classmethod
+    def parse(cls, text: str) -> 'ReferenceModel':
+        """Return the model named ``text`` or raise :class:`ChugoError`."""
+        try:
+            return cls(str(text).strip().lower())
+        except ValueError:
+            names = ', '.join(m.value for m in cls)
+            raise ChugoError(f'unknown reference model {text!r} (expected one of {names})') \
+                from None
+
+
+@dataclass(frozen=True)
+class BodyConfiguration:
+    """The body configuration q (angles in rad, elevation convention)."""
+
+    theta_a: float = 0.0        # passive joint 1: front link relative to rear link
+    theta_b: float = 0.0        # rear-link inclination from the tilt meters
+    alpha_rear: float = 0.0     # ground contact angle of each axle group
+    alpha_middle: float = 0.0
+    alpha_front: float = 0.0
+
+    NAMES = ('theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front')
+
+    def as_array(self) -> np.ndarray:
+        """Return the five values in :attr:`NAMES` order."""
+        return np.array([self.theta_a, self.theta_b, self.alpha_rear, self.alpha_middle,
+                         self.alpha_front], dtype=float)
+
+    @classmethod
+    def from_sequence(cls, values: Sequence[float]) -> 'BodyConfiguration':
+        """Build from five values in :attr:`NAMES` order."""
+        if len(values) != 5:
+            raise ChugoError(f'body configuration needs 5 values, got {len(values)}')
+        return cls(*(float(v) for v in values))
+
+    def is_finite(self) -> bool:
+        """Return True if every value is finite."""
+        return bool(np.all(np.isfinite(self.as_array())))
+
+
+FLAT = BodyConfiguration()
+
+
+@dataclass(frozen=True)
+class InverseResult:
+    """K(q) and how trustworthy it is."""
+
+    matrix: np.ndarray          # n × 3
+    group_ratios: dict          # group -> k_g, axle speed per unit reference speed
+    near_singular: bool         # a ratio denominator was clamped
+    min_abs_cos: float          # the smallest |cos| met (1 = far from singular)
+
+
+def _rot(vx, vz, phi):
+    """Rotate the x–z vector (vx, vz) nose-up by phi (arrays broadcast)."""
+    c, s = np.cos(phi), np.sin(phi)
+    return vx * c - vz * s, vx * s + vz * c
+
+
+class Kinematics:
+    """Inverse and forward kinematics of one vehicle description.
+
+    :param vehicle: the validated description.
+    :param min_cos: smallest |cos| accepted in a ratio denominator; below it the
+        denominator is clamped (bounded references) and the result is flagged.
+    """
+
+    def __init__(self, vehicle: VehicleDescription, min_cos: float = DEFAULT_MIN_COS):
+        if not 0.0 < min_cos < 1.0:
+            raise ChugoError(f'min_cos must be in (0, 1), got {min_cos}')
+        self.vehicle = vehicle
+        self.min_cos = float(min_cos)
+        self.wheel_names = vehicle.wheel_names
+        r = vehicle.wheel_radius_m
+        self._n = len(vehicle.wheels)
+        # Static per-wheel data, in description order.
+        self._sign_over_r = np.array([w.sign / r for w in vehicle.wheels])
+        self._dx = np.array([w.drive[0] for w in vehicle.wheels])
+        self._dy = np.array([w.drive[1] for w in vehicle.wheels])
+        self._y = np.array([w.position_m[1] for w in vehicle.wheels])
+        self._group_index = np.array([GROUPS.index(w.group) for w in vehicle.wheels])
+        self._on_front = np.array([w.link == 'front' for w in vehicle.wheels])
+        # Sagittal geometry (x, z) at the flat configuration, relative to the reference axle.
+        mx, mz = vehicle.group_position('middle')
+        self._anchor_front = vehicle.group_link('middle') == 'front'
+        jx, jz = vehicle.pitch_joint.position_m[0], vehicle.pitch_joint.position_m[2]
+        self._rear = np.subtract(vehicle.group_position('rear'), (mx, mz))
+        self._front = np.subtract(vehicle.group_position('front'), (mx, mz))
+        self._joint = np.array([jx - mx, jz - mz])
+        self._wheel_xz = np.array([[w.position_m[0] - mx, w.position_m[2] - mz]
+                                   for w in vehicle.wheels])
+        self._flat = self.inverse(FLAT)
+
+    # ------------------------------------------------------------------ group ratios
+    def _ratio(self, alpha_here, alpha_other, phi):
+        """Speed ratio s_here / s_other for two points on one link of direction phi.
+
+        Rigid link: s_here·cos(α_here − φ) = s_other·cos(α_other − φ).
+        Returns (ratio, |cos| of the denominator before clamping).
+        """
+        return self._divide(np.cos(alpha_other - phi), np.cos(alpha_here - phi))
+
+    def _divide(self, num, den):
+        """Return (num / den, |den|), bounded where |den| < min_cos.
+
+        Near the singularity the sign of the ratio is arbitrary (it flips across it); a group
+        moving backwards while the reference moves forwards is not physical there, so the
+        bounded value is taken positive: |num| / min_cos.
+        """
+        abs_den = np.abs(den)
+        safe = np.where(abs_den < self.min_cos, 1.0, den)
+        ratio = np.where(abs_den < self.min_cos, np.abs(num) / self.min_cos, num / safe)
+        return ratio, abs_den
+
+    def _group_ratios(self, q: np.ndarray):
+        """Return (k_rear, k_front, min|cos|, horizontal-offset helper) for q (..., 5)."""
+        theta_a, theta_b = q[..., 0], q[..., 1]
+        a_r, a_m, a_f = q[..., 2], q[..., 3], q[..., 4]
+        phi_rear_link = theta_b
+        phi_front_link = theta_b + theta_a
+        if self._anchor_front:
+            phi_anchor, phi_other = phi_front_link, phi_rear_link
+            far, far_alpha = self._front, a_f          # the group on the anchor link
+            other, other_alpha = self._rear, a_r       # the group across the joint
+        else:
+            phi_anchor, phi_other = phi_rear_link, phi_front_link
+            far, far_alpha = self._rear, a_r
+            other, other_alpha = self._front, a_f
+        # Anchor link: reference axle M (origin) and the far group's axle A.
+        ax, az = _rot(far[0], far[1], phi_anchor)
+        phi_ma = np.arctan2(az, ax)
+        k_far, cos_far = self._ratio(far_alpha, a_m, phi_ma)
+        # Anchor link's pitch rate per unit reference speed: (V_A − V_M)·n / |MA|.
+        length = math.hypot(*far)
+        vax = k_far * np.cos(far_alpha) - np.cos(a_m)
+        vaz = k_far * np.sin(far_alpha) - np.sin(a_m)
+        omega = (vax * -az + vaz * ax) / length ** 2
+        # Joint velocity: V_J = V_M + ω × (J − M).
+        jx, jz = _rot(self._joint[0], self._joint[1], phi_anchor)
+        vjx = np.cos(a_m) - omega * jz
+        vjz = np.sin(a_m) + omega * jx
+        # Other link: joint J and the other group's axle B; components along JB agree.
+        bx, bz = _rot(other[0] - self._joint[0], other[1] - self._joint[1], phi_other)
+        phi_jb = np.arctan2(bz, bx)
+        k_other, abs_den = self._divide(vjx * np.cos(phi_jb) + vjz * np.sin(phi_jb),
+                                        np.cos(other_alpha - phi_jb))
+        min_cos = np.minimum(cos_far, abs_den)
+        if self._anchor_front:
+            k_rear, k_front = k_other, k_far
+        else:
+            k_rear, k_front = k_far, k_other
+        return k_rear, k_front, min_cos, (phi_rear_link, phi_front_link, jx)
+
+    def _horizontal_x(self, phis) -> np.ndarray:
+        """Horizontal x of every wheel relative to the reference axle (..., n)."""
+        phi_rear, phi_front, _ = phis
+        phi_rear = np.asarray(phi_rear)[..., None]
+        phi_front = np.asarray(phi_front)[..., None]
+        wx, wz = self._wheel_xz[:, 0], self._wheel_xz[:, 1]
+        jx0, jz0 = self._joint
+        anchor_phi = phi_front if self._anchor_front else phi_rear
+        other_phi = phi_rear if self._anchor_front else phi_front
+        on_other = self._on_front != self._anchor_front
+        same_x, _ = _rot(wx, wz, anchor_phi)
+        joint_x, _ = _rot(jx0, jz0, anchor_phi)
+        rel_x, _ = _rot(wx - jx0, wz - jz0, other_phi)
+        return np.where(on_other, joint_x + rel_x, same_x)
+
+    # ------------------------------------------------------------------ public API
+    def inverse_batch(self, q: np.ndarray):
+        """Return K for a batch of configurations.
+
+        :param q: array (N, 5) in :attr:`BodyConfiguration.NAMES` order.
+        :returns: (K (N, n, 3), near_singular (N,), min_abs_cos (N,)).
+        """
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != 5:
+            raise ChugoError(f'configuration batch must have shape (N, 5), got {q.shape}')
+        if not np.all(np.isfinite(q)):
+            raise ChugoError('configuration batch contains non-finite values')
+        k_rear, k_front, min_cos, phis = self._group_ratios(q)
+        ratios = np.stack([k_rear, np.ones_like(k_rear), k_front], axis=-1)   # (N, 3)
+        k_wheel = ratios[:, self._group_index]                                # (N, n)
+        x_h = self._horizontal_x(phis)                                        # (N, n)
+        matrix = np.empty((q.shape[0], self._n, 3))
+        matrix[:, :, 0] = self._sign_over_r * self._dx * k_wheel
+        matrix[:, :, 1] = self._sign_over_r * self._dy
+        matrix[:, :, 2] = self._sign_over_r * (-self._y * self._dx + x_h * self._dy)
+        return matrix, min_cos < self.min_cos, min_cos
+
+    def inverse(self, q: BodyConfiguration) -> InverseResult:
+        """Return K(q) (eq. 16, corrected) with its singularity flag.
+
+        :raises ChugoError: if q has a non-finite value.
+        """
+        if not q.is_finite():
+            raise ChugoError(f'non-finite body configuration {q}')
+        matrix, near, min_cos = self.inverse_batch(q.as_array()[None, :])
+        k_rear, k_front, _, _ = self._group_ratios(q.as_array())
+        return InverseResult(matrix=matrix[0],
+                             group_ratios={'rear': float(k_rear), 'middle': 1.0,
+                                           'front': float(k_front)},
+                             near_singular=bool(near[0]), min_abs_cos=float(min_cos[0]))
+
+    @property
+    def flat(self) -> InverseResult:
+        """Return K at the flat configuration (the fixed model)."""
+        return self._flat
+
+    def inverse_for(self, q: BodyConfiguration, model: ReferenceModel) -> InverseResult:
+        """Return K for a reference model: the flat K for FIXED, K(q) otherwise."""
+        if model is ReferenceModel.FIXED:
+            return self._flat
+        return self.inverse(q)
+
+    def wheel_references(self, twist: Sequence[float], q: BodyConfiguration = FLAT,
+                         model: ReferenceModel = ReferenceModel.PROPOSED):
+        """Return (ω_ref (n,) [rad/s], InverseResult) for a body twist [ẋ, ẏ, θ̇] (eq. 15)."""
+        twist = np.asarray(twist, dtype=float)
+        if twist.shape != (3,) or not np.all(np.isfinite(twist)):
+            raise ChugoError(f'body twist must be 3 finite numbers, got {twist!r}')
+        result = self.inverse_for(q, model)
+        return result.matrix @ twist, result
+
+    def forward(self, q: BodyConfiguration = FLAT,
+                model: ReferenceModel = ReferenceModel.PROPOSED) -> np.ndarray:
+        """Return J(q) (3 × n), the least-squares left inverse of K(q) (eq. 13, corrected)."""
+        return np.linalg.pinv(self.inverse_for(q, model).matrix)
+
+    def body_twist(self, wheel_velocities: Sequence[float], q: BodyConfiguration = FLAT,
+                   model: ReferenceModel = ReferenceModel.PROPOSED) -> np.ndarray:
+        """Return the least-squares body twist [ẋ, ẏ, θ̇] from wheel velocities [rad/s]."""
+        omega = np.asarray(wheel_velocities, dtype=float)
+        if omega.shape != (self._n,) or not np.all(np.isfinite(omega)):
+            raise ChugoError(f'expected {self._n} finite wheel velocities, got {omega!r}')
+        return self.forward(q, model) @ omega
+
+    def group_ratios(self, q: BodyConfiguration) -> dict:
+        """Return each group's axle speed per unit reference speed, k_g(q)."""
+        return self.inverse(q).group_ratios
