@@ -1,0 +1,1 @@
+"""PyBullet stand-in for the vehicle hardware (ROS-free simulation core)."""

@@ -1,0 +1,106 @@
+"""Shared fixtures: every test session gets loopback-only DDS and a domain of its own."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+import pytest
+
+# Set before anything imports rclpy: DDS on loopback only, one domain per test session.
+SESSION_DOMAIN_ID = int(os.environ.get('CHUGO_TEST_DOMAIN_ID', 10 + os.getpid() % 200))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(SESSION_DOMAIN_ID)
+if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        p for p in (os.environ.get('AMENT_PREFIX_PATH'), sys.prefix) if p)
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIG = REPO / 'config'
+
+
+@pytest.fixture
+def repo_root() -> Path:
+    """Return the repository root."""
+    return REPO
+
+
+@pytest.fixture
+def prototype():
+    """Return the prototype's validated vehicle description."""
+    from chugo_vehicle.core.vehicle import load_vehicle
+    return load_vehicle(CONFIG / 'vehicle.yaml')
+
+
+@pytest.fixture
+def ros_context():
+    """Yield an initialised rclpy context of its own (isolated from other tests)."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context, domain_id=SESSION_DOMAIN_ID)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def executable(name: str) -> str:
+    """Return the path of a console script of this package in the running environment."""
+    path = Path(sys.prefix) / 'bin' / name
+    if not path.exists():
+        pytest.fail(f'{name} is not installed in {sys.prefix}: run `make test`')
+    return str(path)
+
+
+class NodeProcess:
+    """A node executable in a subprocess that is always stopped (SIGINT, then SIGKILL)."""
+
+    def __init__(self, name: str, *args: str, env: dict | None = None):
+        run_env = dict(os.environ)
+        run_env.update(env or {})
+        self.name = name
+        self.proc = subprocess.Popen([executable(name), *args], env=run_env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, start_new_session=True)
+
+    def stop(self, timeout: float = 10.0):
+        """Stop the process with SIGINT; return (returncode, stdout, stderr)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(subprocess.signal.SIGINT)
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate()
+        return self.proc.returncode, out, err
+
+
+@pytest.fixture
+def node_process():
+    """Start node executables; every one is stopped at teardown."""
+    started = []
+
+    def start(name: str, *args: str, env: dict | None = None) -> NodeProcess:
+        proc = NodeProcess(name, *args, env=env)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        proc.stop()
+
+
+def wait_for(predicate, timeout: float = 10.0, spin=None, period: float = 0.02) -> bool:
+    """Call ``spin()`` until ``predicate()`` holds or the timeout passes; return the result."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(period)
+    return bool(predicate())
