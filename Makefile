@@ -33,7 +33,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 demo: $(STAMP)
-	$(BIN)/chugo experiment $(DEMO_ARGS)
+	$(BIN)/chugo kinematics $(DEMO_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/kinematics_bench.py

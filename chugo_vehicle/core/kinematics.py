@@ -207,6 +207,18 @@ class Kinematics:
         return np.where(on_other, joint_x + rel_x, same_x)
 
     # ------------------------------------------------------------------ public API
+    def _inverse_arrays(self, q: np.ndarray):
+        """Return (K (N, n, 3), ratios (N, 3), min_abs_cos (N,)) for a finite (N, 5) batch."""
+        k_rear, k_front, min_cos, phis = self._group_ratios(q)
+        ratios = np.stack([k_rear, np.ones_like(k_rear), k_front], axis=-1)   # (N, 3)
+        k_wheel = ratios[:, self._group_index]                                # (N, n)
+        x_h = self._horizontal_x(phis)                                        # (N, n)
+        matrix = np.empty((q.shape[0], self._n, 3))
+        matrix[:, :, 0] = self._sign_over_r * self._dx * k_wheel
+        matrix[:, :, 1] = self._sign_over_r * self._dy
+        matrix[:, :, 2] = self._sign_over_r * (-self._y * self._dx + x_h * self._dy)
+        return matrix, ratios, min_cos
+
     def inverse_batch(self, q: np.ndarray):
         """Return K for a batch of configurations.
 
@@ -218,14 +230,7 @@ class Kinematics:
             raise ChugoError(f'configuration batch must have shape (N, 5), got {q.shape}')
         if not np.all(np.isfinite(q)):
             raise ChugoError('configuration batch contains non-finite values')
-        k_rear, k_front, min_cos, phis = self._group_ratios(q)
-        ratios = np.stack([k_rear, np.ones_like(k_rear), k_front], axis=-1)   # (N, 3)
-        k_wheel = ratios[:, self._group_index]                                # (N, n)
-        x_h = self._horizontal_x(phis)                                        # (N, n)
-        matrix = np.empty((q.shape[0], self._n, 3))
-        matrix[:, :, 0] = self._sign_over_r * self._dx * k_wheel
-        matrix[:, :, 1] = self._sign_over_r * self._dy
-        matrix[:, :, 2] = self._sign_over_r * (-self._y * self._dx + x_h * self._dy)
+        matrix, _, min_cos = self._inverse_arrays(q)
         return matrix, min_cos < self.min_cos, min_cos
 
     def inverse(self, q: BodyConfiguration) -> InverseResult:
@@ -233,14 +238,14 @@ class Kinematics:
 
         :raises ChugoError: if q has a non-finite value.
         """
-        if not q.is_finite():
+        values = q.as_array()
+        if not np.all(np.isfinite(values)):
             raise ChugoError(f'non-finite body configuration {q}')
-        matrix, near, min_cos = self.inverse_batch(q.as_array()[None, :])
-        k_rear, k_front, _, _ = self._group_ratios(q.as_array())
+        matrix, ratios, min_cos = self._inverse_arrays(values[None, :])
         return InverseResult(matrix=matrix[0],
-                             group_ratios={'rear': float(k_rear), 'middle': 1.0,
-                                           'front': float(k_front)},
-                             near_singular=bool(near[0]), min_abs_cos=float(min_cos[0]))
+                             group_ratios=dict(zip(GROUPS, ratios[0].tolist())),
+                             near_singular=bool(min_cos[0] < self.min_cos),
+                             min_abs_cos=float(min_cos[0]))
 
     @property
     def flat(self) -> InverseResult:
