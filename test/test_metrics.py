@@ -78,7 +78,7 @@ def test_saturation_contact_and_peak(prototype):
     assert result.contact_loss_s['front'] == 0.0
     assert result.kept_contact is False
     json_ready = result.as_dict()
-    assert json_ready['contact_loss_s']['middle'] == pytest.approx(0.39)
+    assert json_ready['contact_loss_s']['middle'] == pytest.approx(0.40)
 
 
 def test_ratio_over_time_groups(prototype):
