@@ -1,0 +1,378 @@
+"""Online body-configuration estimate (θa, θb, α per axle group) and wheel odometry.
+
+The paper measures θa (potentiometer) and θb (tilt meter) but does not say where the contact
+angle α comes from. This estimator obtains it online, without ground truth, from the
+two-link geometry (``docs/estimator.md`` has the derivation and the measured errors):
+
+1. Every axle centre of a group travels along the *same* curve in the sagittal plane — the
+   ground offset by the wheel radius — because the groups drive in file over the same ground.
+   The front axle traces it first: its position ``F = M + L_f·e(θa + θb)`` relative to the
+   middle axle ``M`` follows from the measured angles alone, so the estimator records the
+   front axle's path (the *trail*) as it goes.
+2. ``M`` advances along the trail by the wheel odometry (median over the groups of the
+   axle speed each group implies, so one slipping or blocked group does not drag it).
+3. The rear link gives a geometric check: ``R = M − L_r·e(θb)`` must also lie on the trail.
+   Each update searches a small window of trail positions for ``M`` and picks the one that
+   best puts ``R`` back on the trail, weighed against the odometry (this removes slip drift
+   wherever the trail under the rear link is not straight, e.g. at a step).
+4. α of a group is the trail's tangent direction where the group's axle is: at ``M`` for the
+   middle group, at the projection of ``R`` for the rear group, and the direction in which the
+   trail is growing (the front axle's own motion) for the front group.
+
+Angles use the paper's elevation convention (``docs/interfaces.md``); the trail lives in a
+local sagittal frame (x forward along the initial heading, z up) whose origin is the middle
+axle at the first sample.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Tuning of :class:`ConfigurationEstimator` (lengths in m)."""
+
+    trail_spacing_m: float = 0.003      # minimum distance between recorded trail points
+    tangent_half_chord_m: float = 0.010  # half-length of the chord a tangent is taken over
+    front_chord_m: float = 0.015        # chord of the front axle's direction of travel
+    search_window_m: float = 0.03       # ± window of the rear-link position check
+    search_steps: int = 31              # candidates in that window
+    geometry_sigma_m: float = 0.004     # trust in "R lies on the trail"
+    odometry_sigma_m: float = 0.02      # trust in the odometric position of M
+    history_m: float = 0.5              # trail kept behind the rear axle
+    max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
+
+    def validate(self) -> 'EstimatorSettings':
+        """Return self if every setting is positive and finite, else raise ChugoError."""
+        for name in ('trail_spacing_m', 'tangent_half_chord_m', 'front_chord_m',
+                     'search_window_m', 'geometry_sigma_m', 'odometry_sigma_m', 'history_m',
+                     'max_alpha_rad'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                raise ChugoError(f'estimator: {name} must be finite and > 0, got {value}')
+        if self.search_steps < 1:
+            raise ChugoError('estimator: search_steps must be >= 1')
+        return self
+
+
+@dataclass(frozen=True)
+class ConfigurationEstimate:
+    """One estimate q with the quantities behind it."""
+
+    q: BodyConfiguration
+    axle_speed_mps: float          # fused speed of the middle axle along its tangent
+    correction_m: float            # how far the rear-link check moved M this update
+    trail_points: int
+
+
+def _unit(phi):
+    return np.array([math.cos(phi), math.sin(phi)])
+
+
+class _Trail:
+    """A polyline of axle-centre positions with arc-length lookup."""
+
+    def __init__(self, points: np.ndarray):
+        self.points = np.asarray(points, dtype=float)
+        self._update_arc()
+
+    def _update_arc(self):
+        seg = np.diff(self.points, axis=0)
+        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        self.arc = np.concatenate([[0.0], np.cumsum(self.seg_len)])
+
+    @property
+    def length(self) -> float:
+        return float(self.arc[-1])
+
+    def append(self, point: np.ndarray):
+        self.points = np.vstack([self.points, point])
+        self._update_arc()
+
+    def prune_before(self, sigma: float) -> float:
+        """Drop points entirely before arc length ``sigma``; return the arc shift."""
+        keep = int(np.searchsorted(self.arc, sigma, side='right')) - 1
+        if keep <= 0:
+            return 0.0
+        shift = float(self.arc[keep])
+        self.points = self.points[keep:]
+        self._update_arc()
+        return shift
+
+    def at(self, sigma):
+        """Return the point(s) at arc length(s) ``sigma`` (clamped to the trail)."""
+        sigma = np.clip(sigma, 0.0, self.length)
+        x = np.interp(sigma, self.arc, self.points[:, 0])
+        z = np.interp(sigma, self.arc, self.points[:, 1])
+        return np.stack([x, z], axis=-1)
+
+    def tangent(self, sigma: float, half_chord: float) -> float:
+        """Return the direction [rad] of the chord centred on ``sigma``."""
+        lo = max(0.0, sigma - half_chord)
+        hi = min(self.length, sigma + half_chord)
+        if hi - lo < 1e-9:
+            lo, hi = max(0.0, self.length - 2 * half_chord), self.length
+        a, b = self.at(lo), self.at(hi)
+        return math.atan2(b[1] - a[1], b[0] - a[0])
+
+    def project(self, points: np.ndarray, sigma_max: float | None = None):
+        """Return (distance, arc length) of the nearest trail point for each of ``points``."""
+        pts = np.atleast_2d(points)
+        a = self.points[:-1]
+        d = np.diff(self.points, axis=0)
+        if sigma_max is not None:
+            n = max(1, int(np.searchsorted(self.arc, sigma_max, side='right')))
+            a, d = a[:n], d[:n]
+        length2 = np.maximum(np.einsum('ij,ij->i', d, d), 1e-18)
+        rel = pts[:, None, :] - a[None, :, :]                     # (m, k, 2)
+        u = np.clip(np.einsum('mkj,kj->mk', rel, d) / length2, 0.0, 1.0)
+        nearest = a[None, :, :] + u[..., None] * d[None, :, :]
+        dist = np.hypot(*(pts[:, None, :] - nearest).transpose(2, 0, 1))
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(pts.shape[0])
+        sigma = self.arc[best] + u[rows, best] * np.sqrt(length2[best])
+        return dist[rows, best], sigma
+
+
+class ConfigurationEstimator:
+    """Estimate α per axle group from θa, θb and the wheel speeds (module docstring).
+
+    :param vehicle: the vehicle description (link geometry, wheel radius, wheel groups).
+    :param settings: tuning; defaults suit the prototype.
+    """
+
+    def __init__(self, vehicle: VehicleDescription, settings: EstimatorSettings | None = None):
+        self.vehicle = vehicle
+        self.settings = (settings or EstimatorSettings()).validate()
+        self.kinematics = Kinematics(vehicle)
+        rear, middle, front = (np.array(vehicle.group_position(g)) for g in GROUPS)
+        joint = np.array([vehicle.pitch_joint.position_m[0], vehicle.pitch_joint.position_m[2]])
+        if vehicle.group_link('middle') != 'rear':
+            raise ChugoError('estimator: the middle group must sit on the rear link')
+        # Flat-configuration geometry relative to the middle axle (x, z).
+        self._rear = rear - middle
+        self._joint = joint - middle
+        self._front_from_joint = front - joint
+        self.rear_length_m = float(np.hypot(*self._rear))
+        r = vehicle.wheel_radius_m
+        self._speed_rows = {}
+        for g in GROUPS:
+            rows = [(i, w.sign * w.drive[0] * r) for i, w in enumerate(vehicle.wheels)
+                    if w.group == g and w.drives_x]
+            self._speed_rows[g] = rows
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the trail; the next update starts a new one."""
+        self._trail = None
+        self._sigma_m = 0.0
+        self._t = None
+        self._alpha = np.zeros(3)
+        self._last_front = None
+
+    # ------------------------------------------------------------------ geometry
+    def _rotate(self, vec, phi):
+        c, s = math.cos(phi), math.sin(phi)
+        return np.array([vec[0] * c - vec[1] * s, vec[0] * s + vec[1] * c])
+
+    def _rear_offset(self, theta_b):
+        return self._rotate(self._rear, theta_b)
+
+    def _front_offset(self, theta_a, theta_b):
+        return self._rotate(self._joint, theta_b) + \
+            self._rotate(self._front_from_joint, theta_a + theta_b)
+
+    def group_speeds(self, wheel_velocities: np.ndarray) -> np.ndarray:
+        """Return each group's axle speed along its drive direction [m/s] (x-drive wheels)."""
+        return np.array([np.mean([k * wheel_velocities[i] for i, k in self._speed_rows[g]])
+                         for g in GROUPS])
+
+    def _start(self, theta_a, theta_b):
+        s = self.settings
+        m = np.zeros(2)
+        r = m + self._rear_offset(theta_b)
+        f = m + self._front_offset(theta_a, theta_b)
+        behind = r + (r - m) / max(self.rear_length_m, 1e-9) * s.history_m
+        pts = [behind]
+        for a, b in ((behind, r), (r, m), (m, f)):
+            n = max(1, int(math.ceil(np.hypot(*(b - a)) / s.trail_spacing_m)))
+            pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
+        self._trail = _Trail(np.array(pts))
+        self._sigma_m = float(self._trail.project(m)[1][0])
+        self._alpha = np.array([theta_b, theta_b, theta_a + theta_b])
+        self._last_front = f
+
+    # ------------------------------------------------------------------ update
+    def update(self, t_s: float, theta_a: float, theta_b: float,
+               wheel_velocities: Sequence[float]) -> ConfigurationEstimate:
+        """Fold in one synchronised sample and return the estimate.
+
+        :param t_s: sample time [s]; must increase (a repeat returns the last estimate).
+        :param theta_a: passive joint 1 angle [rad], elevation convention.
+        :param theta_b: rear-body inclination [rad], elevation convention.
+        :param wheel_velocities: ω per wheel [rad/s], description order.
+        :raises ChugoError: on non-finite input or a wrong number of wheels.
+        """
+        omega = np.asarray(wheel_velocities, dtype=float)
+        if omega.shape != (len(self.vehicle.wheels),):
+            raise ChugoError(f'estimator: expected {len(self.vehicle.wheels)} wheel '
+                             f'velocities, got {omega.shape}')
+        if not (np.all(np.isfinite(omega)) and math.isfinite(theta_a)
+                and math.isfinite(theta_b) and math.isfinite(t_s)):
+            raise ChugoError('estimator: non-finite input')
+        s = self.settings
+        if self._trail is None:
+            self._t = t_s
+            self._start(theta_a, theta_b)
+            return self._estimate(theta_a, theta_b, 0.0, 0.0)
+        dt = t_s - self._t
+        if dt <= 0.0:
+            return self._estimate(theta_a, theta_b, 0.0, 0.0)
+        self._t = t_s
+        dt = min(dt, 0.2)      # a long gap is not a licence to extrapolate far
+        trail = self._trail
+        # 2. Odometry: median of the middle-axle speeds the groups imply, s_M = s_g / k_g.
+        speeds = self.group_speeds(omega)
+        q_prev = BodyConfiguration(theta_a, theta_b, *self._alpha)
+        ratios = self.kinematics.group_ratios(q_prev)
+        implied = [speeds[i] / ratios[g] if abs(ratios[g]) > 1e-6 else speeds[1]
+                   for i, g in enumerate(GROUPS)]
+        speed = float(np.median(implied))
+        sigma = min(max(self._sigma_m + speed * dt, 0.0), trail.length)
+        # 3. Rear-link check: R = M + rear offset must lie on the trail behind M.
+        rear_offset = self._rear_offset(theta_b)
+        cand = sigma + np.linspace(-s.search_window_m, s.search_window_m, s.search_steps)
+        cand = np.clip(cand, 0.0, trail.length)
+        dist, _ = trail.project(trail.at(cand) + rear_offset, sigma_max=sigma)
+        cost = (dist / s.geometry_sigma_m) ** 2 + ((cand - sigma) / s.odometry_sigma_m) ** 2
+        best = float(cand[int(np.argmin(cost))])
+        correction = best - sigma
+        self._sigma_m = best
+        middle = trail.at(best)
+        # 1. Record the front axle's path.
+        front = middle + self._front_offset(theta_a, theta_b)
+        last = trail.points[-1]
+        step = front - last
+        step_len = float(np.hypot(*step))
+        if step_len >= s.trail_spacing_m:
+            heading = trail.tangent(trail.length, s.trail_spacing_m)
+            along = step[0] * math.cos(heading) + step[1] * math.sin(heading)
+            if along > -0.7 * step_len:      # forward or climbing, not retreating
+                trail.append(front)
+        # 4. α per group from the trail's tangents.
+        half = s.tangent_half_chord_m
+        alpha_middle = trail.tangent(best, half)
+        _, sigma_rear = trail.project(middle + rear_offset, sigma_max=best)
+        alpha_rear = trail.tangent(float(sigma_rear[0]), half)
+        dist_front, sigma_front = trail.project(front)
+        if trail.length - float(sigma_front[0]) < s.front_chord_m:
+            # Leading: the direction the front axle's trail has been growing in.
+            end = trail.length
+            alpha_front = trail.tangent(end - s.front_chord_m / 2.0, s.front_chord_m / 2.0)
+        else:
+            alpha_front = trail.tangent(float(sigma_front[0]), half)
+        self._alpha = np.clip([alpha_rear, alpha_middle, alpha_front],
+                              -s.max_alpha_rad, s.max_alpha_rad)
+        # Keep the trail short: history behind the rear axle only.
+        shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
+        self._sigma_m -= shift
+        return self._estimate(theta_a, theta_b, speed, correction)
+
+    def _estimate(self, theta_a, theta_b, speed, correction) -> ConfigurationEstimate:
+        q = BodyConfiguration(theta_a, theta_b, *(float(a) for a in self._alpha))
+        return ConfigurationEstimate(q=q, axle_speed_mps=speed, correction_m=correction,
+                                     trail_points=len(self._trail.points))
+
+
+@dataclass(frozen=True)
+class OdometryState:
+    """Pose and twist of base_link in the odom frame, with covariances (REP-103)."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    twist: np.ndarray               # [ẋ along the tangent, ẏ, θ̇] (m/s, m/s, rad/s)
+    velocity_xyz: np.ndarray        # linear velocity in base_link's yaw frame [m/s]
+    pose_covariance: np.ndarray     # 6 × 6 (x, y, z, roll, pitch, yaw)
+    twist_covariance: np.ndarray    # 6 × 6
+
+
+class ConfigurationOdometry:
+    """Integrate the body twist Ẋ = J(q)·ω (eq. 13) into a pose.
+
+    The twist's ẋ is the middle axle's speed along its ground tangent, so the horizontal
+    advance is ẋ·cos α_middle and the climb ẋ·sin α_middle. The twist covariance comes from
+    the least-squares residual of the redundant wheels (σ² = |K·Ẋ − ω|² / (n − 3),
+    Cov = σ²·(KᵀK)⁻¹, floored by ``min_wheel_sigma``); the pose covariance accumulates it.
+
+    :param model: PROPOSED uses the estimated q; FIXED gives the flat odometry to compare.
+    """
+
+    def __init__(self, vehicle: VehicleDescription, model: ReferenceModel =
+                 ReferenceModel.PROPOSED, min_wheel_sigma_radps: float = 0.05):
+        self.kinematics = Kinematics(vehicle)
+        self.model = model
+        self.min_wheel_sigma = float(min_wheel_sigma_radps)
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to the origin with zero uncertainty."""
+        self._pose = np.zeros(4)                    # x, y, z, yaw
+        self._pose_cov = np.zeros((6, 6))
+        self._t = None
+
+    def update(self, t_s: float, wheel_velocities: Sequence[float],
+               q: BodyConfiguration) -> OdometryState:
+        """Integrate up to ``t_s`` with the wheel velocities [rad/s] measured at ``t_s``."""
+        omega = np.asarray(wheel_velocities, dtype=float)
+        result = self.kinematics.inverse_for(q, self.model)
+        k = result.matrix
+        twist = np.linalg.lstsq(k, omega, rcond=None)[0]
+        if not np.all(np.isfinite(twist)):
+            raise ChugoError('odometry: non-finite twist')
+        n = k.shape[0]
+        residual = k @ twist - omega
+        sigma2 = max(float(residual @ residual) / max(n - 3, 1), self.min_wheel_sigma ** 2)
+        cov3 = sigma2 * np.linalg.pinv(k.T @ k)
+        alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
+        yaw = self._pose[3]
+        v_fwd, v_lat, yaw_rate = twist
+        vx = v_fwd * math.cos(alpha)
+        vz = v_fwd * math.sin(alpha)
+        dt = 0.0 if self._t is None else min(max(t_s - self._t, 0.0), 0.2)
+        self._t = t_s if self._t is None else max(self._t, t_s)
+        if dt > 0.0:
+            mid_yaw = yaw + 0.5 * yaw_rate * dt
+            c, s = math.cos(mid_yaw), math.sin(mid_yaw)
+            self._pose += np.array([(vx * c - v_lat * s) * dt, (vx * s + v_lat * c) * dt,
+                                    vz * dt, yaw_rate * dt])
+            # Planar Jacobian of the pose step w.r.t. the twist.
+            g = np.zeros((6, 3))
+            g[0, 0], g[0, 1] = math.cos(alpha) * c * dt, -s * dt
+            g[1, 0], g[1, 1] = math.cos(alpha) * s * dt, c * dt
+            g[2, 0] = math.sin(alpha) * dt
+            g[5, 2] = dt
+            self._pose_cov = self._pose_cov + g @ cov3 @ g.T
+        twist_cov = np.zeros((6, 6))
+        idx = [0, 1, 5]
+        twist_cov[np.ix_(idx, idx)] = cov3
+        # Unobserved axes: large, so consumers do not trust them.
+        for i in (2, 3, 4):
+            twist_cov[i, i] = 1e3
+        pose_cov = self._pose_cov.copy()
+        for i in (3, 4):
+            pose_cov[i, i] = 1e3
+        return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
+                             z_m=float(self._pose[2]),
+                             yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),
+                             twist=twist, velocity_xyz=np.array([vx, v_lat, vz]),
+                             pose_covariance=pose_cov, twist_covariance=twist_cov)
