@@ -1,0 +1,1 @@
+"""Evaluation of runs: bags to series, tables, plots and the experiment report."""
