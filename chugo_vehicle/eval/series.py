@@ -83,7 +83,7 @@ def read_topics(path: str | Path, topics: Iterable[str] = TOPICS) -> dict:
 
 
 def _by_stamp(entries) -> dict:
-    return {stamp: msg for stamp, msg in entries}
+    return dict(entries)
 
 
 def _ordered(msg, field: str, names) -> np.ndarray | None:
