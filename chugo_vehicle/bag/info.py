@@ -40,6 +40,9 @@ def format_info(reader: BagReader) -> str:
         state = 'yes'
     else:
         state = 'NO (not closed cleanly or damaged; data recovered up to the end or the damage)'
+    readable = ''
+    if reader.readable_count is not None and reader.readable_count != reader.message_count:
+        readable = f' ({reader.readable_count} readable)'
     lines = [
         f'Files:             {", ".join(f.name for f in reader.files)}',
         f'Bag size:          {human_size(size)}',
@@ -48,7 +51,7 @@ def format_info(reader: BagReader) -> str:
         f'Duration:          {duration // 10**9}.{duration % 10**9:09d}s',
         f'Start:             {_stamp(start)}',
         f'End:               {_stamp(end)}',
-        f'Messages:          {reader.message_count}',
+        f'Messages:          {reader.message_count}{readable}',
         f'Compression:       {", ".join(compression)} (chunked, {chunks} chunks)',
         f'Closed cleanly:    {state}',
     ]
@@ -58,11 +61,9 @@ def format_info(reader: BagReader) -> str:
         label = 'Topic information: ' if index == 0 else ' ' * 19
         qos = topic.offered_qos_profiles[0] if topic.offered_qos_profiles else None
         qos_text = f'{qos.reliability}/{qos.durability}' if qos else 'no QoS'
-        lines.append(f'{label}Topic: {topic.name:<{width}} | Type: {topic.type} | '
+        lines.append(f'{label}Topic: {topic.name:<{width}} | Type: {topic.type_name} | '
                      f'Count: {topic.message_count} | Serialization Format: '
                      f'{topic.serialization_format} | QoS: {qos_text}')
     if not topics:
         lines.append('Topic information:')
-    for problem in reader.problems:
-        lines.append(f'Warning:           {problem}')
     return '\n'.join(lines)

@@ -20,7 +20,7 @@ class TopicInfo:
     """A recorded topic: name, type, QoS offered by its publishers, hash and message count."""
 
     name: str
-    type: str
+    type_name: str
     serialization_format: str = 'cdr'
     offered_qos_profiles: list = field(default_factory=list)
     type_description_hash: str = ''
@@ -31,7 +31,7 @@ class TopicInfo:
         return {
             'topic_metadata': {
                 'name': self.name,
-                'type': self.type,
+                'type': self.type_name,
                 'serialization_format': self.serialization_format,
                 'offered_qos_profiles': [p.to_dict() for p in self.offered_qos_profiles],
                 'type_description_hash': self.type_description_hash,
@@ -103,7 +103,7 @@ class BagMetadata:
                 meta = entry['topic_metadata']
                 qos = meta.get('offered_qos_profiles') if version >= 4 else None
                 topics.append(TopicInfo(
-                    name=str(meta['name']), type=str(meta['type']),
+                    name=str(meta['name']), type_name=str(meta['type']),
                     serialization_format=str(meta.get('serialization_format', 'cdr')),
                     offered_qos_profiles=profiles_from_node(qos),
                     type_description_hash=str(meta.get('type_description_hash') or ''),

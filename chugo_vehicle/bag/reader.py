@@ -31,7 +31,7 @@ class BagMessage:
     """One recorded message: topic, type, CDR bytes and the two timestamps [ns]."""
 
     topic: str
-    type: str
+    type_name: str
     data: bytes
     log_time_ns: int
     publish_time_ns: int
@@ -42,7 +42,7 @@ class TopicSummary:
     """A topic found in a bag file."""
 
     name: str
-    type: str
+    type_name: str
     message_count: int = 0
     serialization_format: str = 'cdr'
     offered_qos_profiles: list = field(default_factory=list)
@@ -130,6 +130,7 @@ class BagReader:
             if summary.problem:
                 self.problems.append(summary.problem)
         self.topics = self._merge_topics()
+        self.readable_count: int | None = None  # set by verify()
 
     def __enter__(self) -> 'BagReader':
         """Return the reader."""
@@ -207,7 +208,7 @@ class BagReader:
         except ChugoError:
             qos = []
         return TopicSummary(
-            name=channel.topic, type=schema.name if schema else '',
+            name=channel.topic, type_name=schema.name if schema else '',
             serialization_format=channel.message_encoding, offered_qos_profiles=qos,
             type_description_hash=channel.metadata.get('topic_type_hash', ''),
             definition=schema.data.decode('utf-8', 'replace') if schema else '',
@@ -283,7 +284,7 @@ class BagReader:
                     summary.topics[name].message_count = count
 
     def messages(self, topics=None):
-        """Yield the readable messages (log-time order for clean files, file order otherwise)."""
+        """Yield readable messages: log-time order for clean files, file order otherwise."""
         wanted = None if topics is None else set(topics)
         for summary in self.file_summaries:
             if summary.indexed:
@@ -291,8 +292,13 @@ class BagReader:
             else:
                 yield from self._scan(summary, count_only=False, topics=wanted)
 
+    def verify(self) -> int:
+        """Read every message (decompressing and checking CRCs); return how many are readable."""
+        self.readable_count = sum(1 for _ in self.messages())
+        return self.readable_count
+
     def _indexed_messages(self, summary: FileSummary, wanted):
-        types = {name: t.type for name, t in summary.topics.items()}
+        types = {name: t.type_name for name, t in summary.topics.items()}
         try:
             with open(summary.path, 'rb') as stream:
                 reader = SeekingReader(stream, validate_crcs=True)

@@ -10,7 +10,7 @@ from rclpy.qos import (
     DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy)
 
 from chugo_vehicle.bag.qos import (
-    duration_from_ns, duration_to_ns, DURABILITY, HISTORY, INFINITE, LIVELINESS, QosProfile,
+    DURABILITY, duration_from_ns, duration_to_ns, HISTORY, INFINITE, LIVELINESS, QosProfile,
     RELIABILITY)
 
 

@@ -140,7 +140,7 @@ class BagWriter:
                           'topic_type_hash': type_description_hash})
         except OSError as exc:
             self._fail(exc)
-        self._topics[name] = TopicInfo(name=name, type=type_name,
+        self._topics[name] = TopicInfo(name=name, type_name=type_name,
                                        offered_qos_profiles=profiles,
                                        type_description_hash=type_description_hash)
 
@@ -160,9 +160,11 @@ class BagWriter:
         self._topics[topic].message_count += 1
         self._count += 1
         self._pending += 1
-        self._first_ns = log_time_ns if self._first_ns is None else min(self._first_ns,
-                                                                          log_time_ns)
-        self._last_ns = log_time_ns if self._last_ns is None else max(self._last_ns, log_time_ns)
+        if self._first_ns is None:
+            self._first_ns = self._last_ns = log_time_ns
+        else:
+            self._first_ns = min(self._first_ns, log_time_ns)
+            self._last_ns = max(self._last_ns, log_time_ns)
         self.flush_if_due()
 
     def flush_if_due(self) -> bool:

@@ -1,0 +1,177 @@
+"""bag_player: publish a bag's messages (serialized, as recorded) with their original timing.
+
+Plays a bag directory or a bare ``.mcap`` with the recorded QoS (reliability and durability
+of the recorded publishers), a rate factor, looping, a start offset, topic selection
+(``topics``) and remapping (``--ros-args -r from:=to``); with ``publish_clock`` it publishes
+``clock`` from bag time. Damaged or unfinished files are played up to the damage, with a
+warning.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from chugo_vehicle.bag.config import validate_player
+from chugo_vehicle.bag.definitions import import_message_class
+from chugo_vehicle.bag.playback import Playback
+from chugo_vehicle.bag.qos import playback_profile
+from chugo_vehicle.bag.reader import open_bag
+from chugo_vehicle.bag.ros_adapter import to_rclpy
+from chugo_vehicle.bag.topics import resolve_topic
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.nodes._main import run_node
+
+LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
+
+
+def _descriptor(description: str, float_range=None) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=description)
+    if float_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
+    return descriptor
+
+
+class BagPlayer(Node):
+    """Replay a bag onto the topics it was recorded from."""
+
+    def __init__(self):
+        super().__init__('bag_player')
+        try:
+            self.config = self._declare_parameters()
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise ChugoError(f'bad parameter: {exc}') from None
+        self.reader = open_bag(self.config.bag)
+        for problem in self.reader.problems:
+            self.get_logger().warning(problem)
+        self._known_problems = len(self.reader.problems)
+        selected = self._select_topics()
+        self._publishers_by_topic = {}
+        for name in selected:
+            topic = self.reader.topics[name]
+            msg_class = import_message_class(topic.type_name)
+            qos = to_rclpy(playback_profile(topic.offered_qos_profiles))
+            self._publishers_by_topic[name] = self.create_publisher(msg_class, name, qos)
+        self.clock_publisher = None
+        if self.config.publish_clock:
+            self.clock_publisher = self.create_publisher(
+                Clock, 'clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            self._next_clock_ns = 0
+        start = self.reader.start_ns or 0
+        wanted = sorted(self._publishers_by_topic)
+        self.playback = Playback(lambda: self.reader.messages(wanted), start_ns=start,
+                                 rate=self.config.rate,
+                                 start_offset_ns=int(self.config.start_offset_s * 1e9),
+                                 loop=self.config.loop)
+        self._begin_ns = time.monotonic_ns() + int(self.config.delay_s * 1e9)
+        self._done_ns = None
+        self.published = 0
+        self.create_timer(self.config.tick_s, self.tick)
+        self.get_logger().info(
+            f'playing {self.reader.path} ({self.reader.message_count} messages, '
+            f'{len(selected)} topics) at rate {self.config.rate}'
+            f'{", looping" if self.config.loop else ""}')
+
+    def _declare_parameters(self):
+        p = self.declare_parameter
+        p('bag', '', _descriptor('bag directory or .mcap file to play'))
+        p('rate', 1.0, _descriptor('playback rate factor', (0.01, 100.0)))
+        p('loop', False, _descriptor('restart from the beginning when done'))
+        p('start_offset_s', 0.0, _descriptor('skip this much bag time at the start [s]',
+                                             (0.0, 1e9)))
+        p('topics', Parameter.Type.STRING_ARRAY,
+          _descriptor('topics to play (as recorded); empty = all'))
+        p('publish_clock', False, _descriptor('publish clock from bag time (a recorded '
+                                              'clock topic is then not replayed)'))
+        p('clock_rate_hz', 100.0, _descriptor('clock publishing rate [Hz]', (1.0, 1000.0)))
+        p('delay_s', 0.5, _descriptor('wait before playing, for discovery [s]', (0.0, 60.0)))
+        p('tick_s', 0.002, _descriptor('scheduling period [s]', (0.0005, 0.1)))
+        p('exit_when_done', True, _descriptor('exit after the last message (unless looping)'))
+        value = self.get_parameter
+        try:
+            topics = list(value('topics').value or [])
+        except ParameterUninitializedException:
+            topics = []
+        return validate_player(
+            bag=value('bag').value, rate=value('rate').value, loop=value('loop').value,
+            start_offset_s=value('start_offset_s').value, topics=topics,
+            publish_clock=value('publish_clock').value,
+            clock_rate_hz=value('clock_rate_hz').value, delay_s=value('delay_s').value,
+            tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value)
+
+    def _select_topics(self) -> list[str]:
+        recorded = set(self.reader.topics)
+        if self.config.topics:
+            selected = []
+            for name in self.config.topics:
+                resolved = resolve_topic(name, '/')
+                if resolved not in recorded:
+                    raise ChugoError(f'topic {resolved} is not in the bag (it has '
+                                     f'{", ".join(sorted(recorded)) or "no topics"})')
+                selected.append(resolved)
+        else:
+            selected = sorted(recorded)
+        if self.config.publish_clock and '/clock' in selected:
+            selected.remove('/clock')
+            self.get_logger().info('publishing clock from bag time; the recorded /clock is '
+                                   'not replayed')
+        for name in selected:
+            if not self.reader.topics[name].type_name:
+                raise ChugoError(f'topic {name} has no message type in the bag')
+        return selected
+
+    def tick(self):
+        """Publish every message that is due, and the clock."""
+        now = time.monotonic_ns()
+        if now < self._begin_ns:
+            return
+        if self._done_ns is not None:
+            if now - self._done_ns >= LINGER_S * 1e9 and self.config.exit_when_done:
+                self.get_logger().info(f'done: published {self.published} messages')
+                rclpy.try_shutdown(context=self.context)
+            return
+        for message in self.playback.due(now):
+            self._publishers_by_topic[message.topic].publish(message.data)
+            self.published += 1
+        if self.clock_publisher is not None and now >= self._next_clock_ns:
+            bag_ns = self.playback.bag_time(now)
+            self.clock_publisher.publish(Clock(clock=_stamp(bag_ns)))
+            self._next_clock_ns = now + int(1e9 / self.config.clock_rate_hz)
+        for problem in self.reader.problems[self._known_problems:]:
+            self.get_logger().warning(f'{problem}; playback continues with what was read')
+        self._known_problems = len(self.reader.problems)
+        if self.playback.finished:
+            self._done_ns = now
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+
+
+def main(args=None) -> int:
+    """Run the player until the bag is played (or Ctrl-C); exit 1 if the bag was damaged."""
+    players = []
+
+    def factory() -> BagPlayer:
+        players.append(BagPlayer())
+        return players[-1]
+
+    code = run_node(factory, args=args)
+    if code == 0 and players and players[0].reader.problems:
+        print(f'bag_player: warning: played {players[0].published} messages of a damaged or '
+              'unfinished bag (up to the damage)', file=sys.stderr)
+        return 1
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
