@@ -1,0 +1,249 @@
+"""Benchmark the control loop: rate, latency, CPU, against bare rclpy relays (run on demand).
+
+One run measures, on this machine:
+
+1. real-time mode: the four controller nodes as separate processes fed by a sensor source at
+   each rate (default 100, 200, 500 Hz, 30 s each): sample → torque latency from the stamps
+   (p50, p99, max), achieved rate, missed cycles, CPU per node;
+2. the floor: the same wheel_states messages through four bare relay processes, same
+   executor and QoS, in the same run;
+3. lockstep closed loop with the simulator on the 0.09 m step (`chugo run step`): simulated
+   seconds per wall second;
+4. the core alone: references and PID updates per second.
+
+Results: ``bench/results/control_loop.json`` (stable shape, see the issue) and ``.md``.
+Run: ``.venv/bin/python bench/control_loop.py [--seconds 30] [--rates 100 200 500]``.
+"""
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.pid import PidGains, WheelPid
+from chugo_vehicle.core.vehicle import load_vehicle
+from chugo_vehicle.ros_env import ros_environment
+
+REPO = Path(__file__).resolve().parent.parent
+RESULTS = REPO / 'bench' / 'results'
+BIN = Path(sys.prefix) / 'bin'
+NODES = ['sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller']
+HELPER = str(REPO / 'bench' / 'loop_nodes.py')
+
+
+def _cpu_seconds(pid: int) -> float:
+    """Return user+system CPU seconds of a process (Linux /proc)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return float('nan')
+
+
+class Processes:
+    """Start processes in their own groups; stop them all with SIGINT then SIGKILL."""
+
+    def __init__(self, env):
+        self.env = env
+        self.procs = {}
+
+    def start(self, name, argv):
+        """Start one process."""
+        self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=subprocess.DEVNULL,
+                                            stderr=subprocess.PIPE, start_new_session=True)
+
+    def cpu(self) -> dict:
+        """Return CPU seconds per process so far."""
+        return {name: _cpu_seconds(p.pid) for name, p in self.procs.items()}
+
+    def stop(self, names=None, timeout=10.0):
+        """Stop the named processes (all by default)."""
+        for name in names or list(self.procs):
+            proc = self.procs.pop(name)
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def _latency_stats(published, received, seconds) -> dict:
+    """Return latency percentiles [ms], missed cycles and achieved rate."""
+    first = {}
+    for stamp, recv in received:
+        first.setdefault(stamp, recv)
+    lat = np.array([(first[s] - s) * 1e-6 for s in published if s in first])
+    missed = sum(1 for s in published if s not in first)
+    if lat.size == 0:
+        return {'p50_ms': None, 'p99_ms': None, 'max_ms': None, 'missed_cycles': missed,
+                'achieved_hz': 0.0}
+    return {'p50_ms': round(float(np.percentile(lat, 50)), 3),
+            'p99_ms': round(float(np.percentile(lat, 99)), 3),
+            'max_ms': round(float(lat.max()), 3), 'missed_cycles': missed,
+            'achieved_hz': round(len(lat) / seconds, 1)}
+
+
+def _trim(published, warmup_s):
+    """Drop the samples of the first warm-up seconds."""
+    if not published:
+        return published
+    start = published[0] + int(warmup_s * 1e9)
+    return [s for s in published if s >= start]
+
+
+def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0) -> dict:
+    """Run the controller chain and the relay floor at one rate."""
+    out = {}
+    # --- our four nodes
+    procs = Processes(env)
+    params = ['--ros-args', '--params-file', str(REPO / 'config' / 'controller.yaml'),
+              '-p', 'use_sim_time:=false']
+    for name in NODES:
+        procs.start(name, [str(BIN / name), *params])
+    sink_out, src_out = tmp / f'sink_{rate}.json', tmp / f'src_{rate}.json'
+    total = seconds + warmup + 3.0
+    procs.start('sink', [sys.executable, HELPER, 'sink', '--executor', executor,
+                         '--topics', 'wheel_effort_commands', 'wheel_references',
+                         '--duration', str(total + 1.0), '--out', str(sink_out)])
+    time.sleep(3.0)          # discovery
+    cpu0 = procs.cpu()
+    procs.start('source', [sys.executable, HELPER, 'source', '--rate', str(rate),
+                           '--executor', executor, '--duration', str(seconds + warmup),
+                           '--out', str(src_out)])
+    procs.procs['source'].wait(timeout=seconds + warmup + 30)
+    cpu1 = procs.cpu()
+    time.sleep(0.5)
+    procs.stop(['sink'])
+    procs.stop()
+    published = _trim(json.loads(src_out.read_text())['published'], warmup)
+    received = json.loads(sink_out.read_text())['received']
+    out.update(_latency_stats(published, received['wheel_effort_commands'], seconds))
+    ref = _latency_stats(published, received['wheel_references'], seconds)
+    out['reference_path_p50_ms'] = ref['p50_ms']
+    out['reference_path_p99_ms'] = ref['p99_ms']
+    wall = seconds + warmup
+    out['cpu_percent'] = {n: round(100 * (cpu1.get(n, 0) - cpu0.get(n, 0)) / wall, 1)
+                          for n in NODES}
+    # --- the floor: four bare relays on the same messages
+    procs = Processes(env)
+    chain = ['wheel_states', 'relay_1', 'relay_2', 'relay_3', 'relay_4']
+    for k in range(4):
+        procs.start(f'relay_{k}', [sys.executable, HELPER, 'relay', '--index', str(k),
+                                   '--input', chain[k], '--output', chain[k + 1],
+                                   '--executor', executor])
+    procs.start('sink', [sys.executable, HELPER, 'sink', '--executor', executor,
+                         '--topics', 'relay_4', '--duration', str(total + 1.0),
+                         '--out', str(sink_out)])
+    time.sleep(3.0)
+    procs.start('source', [sys.executable, HELPER, 'source', '--rate', str(rate),
+                           '--executor', executor, '--duration', str(seconds + warmup),
+                           '--out', str(src_out)])
+    procs.procs['source'].wait(timeout=seconds + warmup + 30)
+    time.sleep(0.5)
+    procs.stop(['sink'])
+    procs.stop()
+    published = _trim(json.loads(src_out.read_text())['published'], warmup)
+    floor = _latency_stats(published, json.loads(sink_out.read_text())['received']['relay_4'],
+                           seconds)
+    out['floor_p50_ms'] = floor['p50_ms']
+    out['floor_p99_ms'] = floor['p99_ms']
+    out['floor_missed_cycles'] = floor['missed_cycles']
+    return out
+
+
+def measure_lockstep(env) -> dict:
+    """Time `chugo run step` in lockstep: simulated seconds per wall second."""
+    start = time.monotonic()
+    result = subprocess.run([str(BIN / 'chugo'), 'run', 'step', '--controller', 'proposed',
+                             '--summary-json', '-'], env=env, capture_output=True, text=True,
+                            timeout=600)
+    wall = time.monotonic() - start
+    summary = {}
+    for line in result.stdout.splitlines():
+        if line.startswith('{'):
+            summary = json.loads(line)
+    sim_s = summary.get('sim_time_s')
+    loop_wall = summary.get('loop_wall_s') or wall
+    return {'lockstep_rtf': round(sim_s / loop_wall, 2) if sim_s else None,
+            'lockstep_wall_s_with_startup': round(wall, 2), 'lockstep_summary': summary,
+            'lockstep_returncode': result.returncode}
+
+
+def measure_core(seconds=2.0) -> dict:
+    """Return references/s and PID updates/s of the ROS-free core."""
+    vehicle = load_vehicle(REPO / 'config' / 'vehicle.yaml')
+    kin = Kinematics(vehicle)
+    q = BodyConfiguration(0.2, 0.1, 0.0, 0.5, 0.3)
+    twist = np.array([0.25, 0.0, 0.0])
+    pid = WheelPid(7, PidGains(kp=0.5, ki=2.0, kd=0.0, torque_max_nm=4.0).validate())
+    ref, meas = np.full(7, 3.7), np.full(7, 3.6)
+
+    def rate(func):
+        count, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            for _ in range(100):
+                func()
+            count += 100
+        return count / (time.perf_counter() - t0)
+    return {'references_per_s': round(rate(lambda: kin.wheel_references(twist, q)), 1),
+            'pid_updates_per_s': round(rate(lambda: pid.update(ref, meas, 0.01)), 1)}
+
+
+def main() -> int:
+    """Run every part and write the results."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=30.0)
+    parser.add_argument('--rates', type=int, nargs='+', default=[100, 200, 500])
+    parser.add_argument('--executor', choices=['single', 'events'], default='single')
+    parser.add_argument('--skip-lockstep', action='store_true')
+    parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))
+    args = parser.parse_args()
+    env = ros_environment(domain_id=random.randint(150, 199))
+    env['CHUGO_EXECUTOR'] = args.executor
+    results = {'rates': {}, 'executor': args.executor, 'seconds_per_rate': args.seconds}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in args.rates:
+            print(f'rate {rate} Hz ...', flush=True)
+            results['rates'][str(rate)] = measure_rate(rate, args.seconds, args.executor, env,
+                                                       Path(tmp))
+            print(json.dumps(results['rates'][str(rate)]), flush=True)
+    if not args.skip_lockstep:
+        print('lockstep closed loop ...', flush=True)
+        results.update(measure_lockstep(env))
+    results['core'] = measure_core()
+    results['machine'] = {'cpus': os.cpu_count(), 'python': platform.python_version(),
+                          'platform': platform.platform(), 'numpy': np.__version__}
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(results, indent=2) + '\n')
+    lines = ['# Control-loop benchmark', '', f'executor: {args.executor}, '
+             f'{args.seconds:g} s per rate', '',
+             '| rate [Hz] | p50 [ms] | p99 [ms] | max [ms] | missed | achieved [Hz] | '
+             'floor p50 / p99 [ms] | reference path p50 / p99 [ms] | CPU % per node |',
+             '|---:|---:|---:|---:|---:|---:|---|---|---|']
+    for rate, r in results['rates'].items():
+        cpu = ', '.join(f'{k} {v}' for k, v in r['cpu_percent'].items())
+        lines.append(f'| {rate} | {r["p50_ms"]} | {r["p99_ms"]} | {r["max_ms"]} | '
+                     f'{r["missed_cycles"]} | {r["achieved_hz"]} | {r["floor_p50_ms"]} / '
+                     f'{r["floor_p99_ms"]} | {r["reference_path_p50_ms"]} / '
+                     f'{r["reference_path_p99_ms"]} | {cpu} |')
+    lines += ['', f'lockstep RTF (0.09 m step, 100 Hz control): {results.get("lockstep_rtf")}',
+              '', f'core: {results["core"]}', '']
+    output.with_suffix('.md').write_text('\n'.join(lines))
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
