@@ -86,11 +86,11 @@ def write_report(out: Path, meta: dict, evaluations: dict, recorded: dict, outco
              f'profile **{meta["profile"]}**, seed {meta["seed"]}; total wall time '
              f'{meta["wall_s"] / 60:.1f} min. Every figure below is computed from the '
              'recorded bags in `bags/` (replayable with `chugo bag play`, re-analysable with '
-             '`chugo analyze`); the paper\'s figures are quoted beside ours.', '',
+             '`chugo analyze`); the figures of the paper are quoted beside ours.', '',
              'Averaging (docs/evaluation.md): mean |ratio| over the samples where the wheel '
              'and its reference turn faster than 0.5 rad/s, after the first 0.5 s; lateral '
              'wheels 2 and 6 excluded (ω_ref ≈ 0 driving straight); group = mean of its '
-             'wheels, average = mean of the groups. Slip per eq. (20) uses the middle axle\'s '
+             'wheels, average = mean of the groups. Slip per eq. (20) uses the middle axle '
              'world speed as v_w, as the paper does; "slip (own axle)" uses each wheel\'s own '
              'axle speed along its ground tangent.', '']
     for scenario in ('slope', 'step'):
