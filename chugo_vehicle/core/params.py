@@ -1,0 +1,277 @@
+"""Parameter specifications and validation for the control nodes (no ROS).
+
+Each node declares the :class:`ParamSpec` list of its section in ``config/controller.yaml``;
+the pure ``*_settings`` functions turn a name → value mapping into a frozen settings
+dataclass or raise :class:`ChugoError` naming the offending parameter. Nodes call them at
+start-up and again for every runtime change (invalid changes are rejected).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Mapping
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.estimator import EstimatorSettings
+from chugo_vehicle.core.kinematics import ReferenceModel
+from chugo_vehicle.core.pid import PidGains
+from chugo_vehicle.core.sensors import ChannelCalibration
+
+CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter: default, description and (for numbers) an inclusive range."""
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+
+
+def _num(values: Mapping[str, Any], name: str, *, low: float | None = None,
+         high: float | None = None, positive: bool = False) -> float:
+    value = values[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ChugoError(f'parameter {name}: expected a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ChugoError(f'parameter {name}: must be finite, got {value}')
+    if positive and value <= 0.0:
+        raise ChugoError(f'parameter {name}: must be > 0, got {value}')
+    if low is not None and value < low:
+        raise ChugoError(f'parameter {name}: must be >= {low}, got {value}')
+    if high is not None and value > high:
+        raise ChugoError(f'parameter {name}: must be <= {high}, got {value}')
+    return value
+
+
+def check_ranges(specs, values: Mapping[str, Any]) -> None:
+    """Raise ChugoError if a numeric value lies outside its spec's range or choices."""
+    for spec in specs:
+        if spec.name not in values:
+            continue
+        if spec.choices:
+            text = str(values[spec.name]).strip().lower()
+            if text not in spec.choices:
+                raise ChugoError(f'parameter {spec.name}: must be one of {spec.choices}, '
+                                 f'got {values[spec.name]!r}')
+        elif spec.low is not None or spec.high is not None:
+            _num(values, spec.name, low=spec.low, high=spec.high)
+
+
+# ---------------------------------------------------------------- sensor_bridge
+def bridge_specs() -> list[ParamSpec]:
+    """Return the sensor_bridge parameters."""
+    specs = [
+        ParamSpec('filter_time_constant_s', 0.02, 'first-order low-pass time constant; the '
+                  'angle lags by this much, the rate by about twice it [s]', 0.0, 1.0),
+        ParamSpec('input_min_v', 0.0, 'lowest valid I/O card reading [V]', -15.0, 15.0),
+        ParamSpec('input_max_v', 5.0, 'highest valid I/O card reading [V]', -15.0, 15.0),
+        ParamSpec('max_gap_s', 0.5, 'a longer gap between samples restarts the filter [s]',
+                  1e-3, 60.0),
+    ]
+    for ch in CHANNELS:
+        specs += [
+            ParamSpec(f'{ch}.offset_v', 2.5, f'{ch}: reading at angle 0 [V]', -15.0, 15.0),
+            ParamSpec(f'{ch}.gain_rad_per_v', 0.5, f'{ch}: calibration gain [rad/V]',
+                      1e-6, 100.0),
+            ParamSpec(f'{ch}.sign', 1, f'{ch}: +1 or -1 (mounting direction)', -1, 1),
+            ParamSpec(f'{ch}.min_rad', -1.2, f'{ch}: lowest plausible angle [rad]',
+                      -math.pi, math.pi),
+            ParamSpec(f'{ch}.max_rad', 1.2, f'{ch}: highest plausible angle [rad]',
+                      -math.pi, math.pi),
+        ]
+    return specs
+
+
+@dataclass(frozen=True)
+class BridgeSettings:
+    """Validated sensor_bridge settings."""
+
+    filter_time_constant_s: float
+    max_gap_s: float
+    channels: Mapping[str, ChannelCalibration]
+
+
+def bridge_settings(values: Mapping[str, Any]) -> BridgeSettings:
+    """Validate sensor_bridge parameter values."""
+    check_ranges(bridge_specs(), values)
+    lo, hi = _num(values, 'input_min_v'), _num(values, 'input_max_v')
+    channels = {}
+    for ch in CHANNELS:
+        sign = values[f'{ch}.sign']
+        if sign not in (1, -1) or isinstance(sign, bool):
+            raise ChugoError(f'parameter {ch}.sign: must be 1 or -1, got {sign!r}')
+        channels[ch] = ChannelCalibration(
+            offset_v=_num(values, f'{ch}.offset_v'),
+            gain_rad_per_v=_num(values, f'{ch}.gain_rad_per_v', positive=True),
+            sign=int(sign), min_rad=_num(values, f'{ch}.min_rad'),
+            max_rad=_num(values, f'{ch}.max_rad'), min_v=lo, max_v=hi).validate(ch)
+    return BridgeSettings(filter_time_constant_s=_num(values, 'filter_time_constant_s',
+                                                      low=0.0),
+                          max_gap_s=_num(values, 'max_gap_s', positive=True),
+                          channels=channels)
+
+
+# ---------------------------------------------------------------- body_estimator
+def estimator_specs() -> list[ParamSpec]:
+    """Return the body_estimator parameters."""
+    return [
+        ParamSpec('sync_tolerance_s', 0.002, 'joint, tilt and wheel samples within this '
+                  'of each other form one synchronised sample [s]', 0.0, 1.0),
+        ParamSpec('geometry_sigma_m', 0.004, 'trust in "the rear axle lies on the trail" [m]',
+                  1e-5, 1.0),
+        ParamSpec('odometry_sigma_m', 0.02, 'trust in the odometric middle-axle position [m]',
+                  1e-5, 1.0),
+        ParamSpec('search_window_m', 0.03, 'half-width of the rear-link position search [m]',
+                  1e-4, 0.5),
+        ParamSpec('odom_frame_id', 'odom', 'frame of the odometry pose', read_only=True),
+        ParamSpec('base_frame_id', 'base_link', 'child frame of the odometry',
+                  read_only=True),
+        ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds beyond this are garbage '
+                  '[rad/s]', 1.0, 1e4),
+    ]
+
+
+@dataclass(frozen=True)
+class EstimatorNodeSettings:
+    """Validated body_estimator settings."""
+
+    sync_tolerance_s: float
+    estimator: EstimatorSettings
+    odom_frame_id: str
+    base_frame_id: str
+    max_wheel_speed_radps: float
+
+
+def estimator_settings(values: Mapping[str, Any]) -> EstimatorNodeSettings:
+    """Validate body_estimator parameter values."""
+    check_ranges(estimator_specs(), values)
+    settings = EstimatorSettings(
+        geometry_sigma_m=_num(values, 'geometry_sigma_m', positive=True),
+        odometry_sigma_m=_num(values, 'odometry_sigma_m', positive=True),
+        search_window_m=_num(values, 'search_window_m', positive=True)).validate()
+    for name in ('odom_frame_id', 'base_frame_id'):
+        if not isinstance(values[name], str) or not values[name]:
+            raise ChugoError(f'parameter {name}: expected a non-empty string')
+    return EstimatorNodeSettings(
+        sync_tolerance_s=_num(values, 'sync_tolerance_s', low=0.0), estimator=settings,
+        odom_frame_id=values['odom_frame_id'], base_frame_id=values['base_frame_id'],
+        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True))
+
+
+# ---------------------------------------------------------------- reference_generator
+MODELS = tuple(m.value for m in ReferenceModel)
+
+
+def reference_specs() -> list[ParamSpec]:
+    """Return the reference_generator parameters (limits: 0 means off)."""
+    return [
+        ParamSpec('model', 'proposed', 'K(q) from: proposed (estimate) | fixed (flat) | '
+                  'oracle (simulator ground truth)', choices=MODELS),
+        ParamSpec('use_stamped_cmd_vel', False, 'cmd_vel is geometry_msgs/TwistStamped',
+                  read_only=True),
+        ParamSpec('cmd_vel_timeout_s', 0.5, 'older cmd_vel gives zero references [s]',
+                  1e-3, 60.0),
+        ParamSpec('cmd_linear_max_mps', 2.0, 'a cmd_vel faster than this is rejected as '
+                  'garbage [m/s]', 1e-3, 100.0),
+        ParamSpec('cmd_angular_max_radps', 6.0, 'a cmd_vel yaw rate beyond this is rejected '
+                  '[rad/s]', 1e-3, 100.0),
+        ParamSpec('max_linear_velocity_mps', 0.0, 'clamp |ẋ|, |ẏ| (0 = off) [m/s]', 0.0, 100.0),
+        ParamSpec('max_angular_velocity_radps', 0.0, 'clamp |θ̇| (0 = off) [rad/s]',
+                  0.0, 100.0),
+        ParamSpec('max_linear_accel_mps2', 0.0, 'rate limit on ẋ, ẏ (0 = off) [m/s²]',
+                  0.0, 1000.0),
+        ParamSpec('max_angular_accel_radps2', 0.0, 'rate limit on θ̇ (0 = off) [rad/s²]',
+                  0.0, 1000.0),
+        ParamSpec('min_cos', 0.2, 'smallest |cos| in a K(q) ratio before it is clamped',
+                  0.01, 0.99, read_only=True),
+    ]
+
+
+@dataclass(frozen=True)
+class ReferenceSettings:
+    """Validated reference_generator settings."""
+
+    model: ReferenceModel
+    use_stamped_cmd_vel: bool
+    cmd_vel_timeout_s: float
+    cmd_linear_max_mps: float
+    cmd_angular_max_radps: float
+    max_linear_velocity_mps: float
+    max_angular_velocity_radps: float
+    max_linear_accel_mps2: float
+    max_angular_accel_radps2: float
+    min_cos: float
+
+
+def reference_settings(values: Mapping[str, Any]) -> ReferenceSettings:
+    """Validate reference_generator parameter values."""
+    check_ranges(reference_specs(), values)
+    if not isinstance(values['use_stamped_cmd_vel'], bool):
+        raise ChugoError('parameter use_stamped_cmd_vel: expected true or false')
+    names = [s.name for s in reference_specs()
+             if s.name not in ('model', 'use_stamped_cmd_vel')]
+    nums = {n: _num(values, n, low=0.0) for n in names}
+    return ReferenceSettings(model=ReferenceModel.parse(values['model']),
+                             use_stamped_cmd_vel=values['use_stamped_cmd_vel'], **nums)
+
+
+# ---------------------------------------------------------------- traction_controller
+def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
+    """Return the traction_controller parameters (τmax capped by the motor's limit)."""
+    return [
+        ParamSpec('kp', 1.0, 'proportional gain of eq. (17) [N·m/(rad/s)]', 0.0, 100.0),
+        ParamSpec('ki', 10.0, 'integral gain of eq. (17) [N·m/rad]', 0.0, 1000.0),
+        ParamSpec('kd', 0.0, 'derivative gain of eq. (17), on the filtered measurement '
+                  '[N·m·s/(rad/s)]', 0.0, 10.0),
+        ParamSpec('derivative_filter_s', 0.02, 'time constant of the measurement filter '
+                  'the derivative acts on [s]', 0.0, 1.0),
+        ParamSpec('torque_max_nm', float(torque_limit_nm), 'τmax of eq. (18); default and '
+                  'upper bound: the motor limit in vehicle.yaml [N·m]', 1e-3,
+                  float(torque_limit_nm)),
+        ParamSpec('reference_timeout_s', 0.05, 'a reference older than this (vs. the wheel '
+                  'sample) gives zero torque [s]', 1e-3, 10.0),
+        ParamSpec('sensor_timeout_s', 0.25, 'no wheel_states for this long (wall time) '
+                  'publishes zero torque [s]', 1e-3, 10.0),
+        ParamSpec('reference_wait_s', 0.02, 'how long a wheel sample may wait for the '
+                  'previous sample\'s reference (wall time) [s]', 0.0, 1.0),
+        ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),
+        ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '
+                  'are garbage [rad/s]', 1.0, 1e4),
+    ]
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Validated traction_controller settings."""
+
+    gains: PidGains
+    reference_timeout_s: float
+    sensor_timeout_s: float
+    reference_wait_s: float
+    control_period_s: float
+    max_wheel_speed_radps: float
+
+
+def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
+        -> ControllerSettings:
+    """Validate traction_controller parameter values."""
+    check_ranges(controller_specs(torque_limit_nm), values)
+    gains = PidGains(kp=_num(values, 'kp', low=0.0), ki=_num(values, 'ki', low=0.0),
+                     kd=_num(values, 'kd', low=0.0),
+                     torque_max_nm=_num(values, 'torque_max_nm', positive=True,
+                                        high=torque_limit_nm),
+                     derivative_filter_s=_num(values, 'derivative_filter_s', low=0.0))
+    return ControllerSettings(
+        gains=gains.validate(),
+        reference_timeout_s=_num(values, 'reference_timeout_s', positive=True),
+        sensor_timeout_s=_num(values, 'sensor_timeout_s', positive=True),
+        reference_wait_s=_num(values, 'reference_wait_s', low=0.0),
+        control_period_s=_num(values, 'control_period_s', positive=True),
+        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True))

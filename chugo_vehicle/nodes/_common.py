@@ -1,0 +1,224 @@
+"""Shared plumbing of the control nodes: QoS, parameters, message checks, diagnostics."""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import ParamSpec
+from chugo_vehicle.core.vehicle import load_vehicle
+from chugo_vehicle.paths import config_path
+
+#: Sensor and control-path streams: reliable keep-last 10, so lockstep answers every sample.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: Commands (cmd_vel): reliable depth 10.
+COMMAND_QOS = CONTROL_QOS
+#: Diagnostics: reliable depth 10.
+DIAGNOSTICS_QOS = CONTROL_QOS
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+def stamp_to_s(stamp) -> float:
+    """Return a builtin_interfaces/Time as float seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def steady_clock() -> Clock:
+    """Return a monotonic clock for watchdogs and diagnostics (independent of sim time)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+# ---------------------------------------------------------------- parameters
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    text = spec.description
+    if spec.choices:
+        text += f' (one of: {", ".join(spec.choices)})'
+    descriptor = ParameterDescriptor(description=text, read_only=spec.read_only)
+    if spec.low is not None and spec.high is not None and not spec.choices:
+        if isinstance(spec.default, bool):
+            pass
+        elif isinstance(spec.default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(spec.low),
+                                                     to_value=int(spec.high), step=1)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return descriptor
+
+
+def declare_all(node, specs: Sequence[ParamSpec]) -> dict:
+    """Declare every spec on the node; return name → value.
+
+    :raises ChugoError: if an override has the wrong type or is out of range.
+    """
+    values = {}
+    for spec in specs:
+        try:
+            param = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        except (ParameterException, TypeError) as exc:
+            raise ChugoError(f'parameter {spec.name}: {exc}') from None
+        values[spec.name] = param.value
+    return values
+
+
+def on_parameter_change(node, specs: Sequence[ParamSpec],
+                        validate: Callable[[dict], object],
+                        apply: Callable[[object], None]) -> None:
+    """Validate every runtime parameter change as a whole; apply it or reject it."""
+    names = {s.name for s in specs}
+
+    def callback(params) -> SetParametersResult:
+        values = {s.name: node.get_parameter(s.name).value for s in specs}
+        for p in params:
+            if p.name in names:
+                values[p.name] = p.value
+        try:
+            settings = validate(values)
+        except (ChugoError, KeyError, TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        apply(settings)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
+
+
+def vehicle_spec() -> ParamSpec:
+    """Return the read-only parameter naming the vehicle description file."""
+    return ParamSpec('vehicle_description', '', 'path of vehicle.yaml (empty: the '
+                     "package's config/vehicle.yaml)", read_only=True)
+
+
+def load_vehicle_param(node):
+    """Declare ``vehicle_description`` and load it (ChugoError on failure)."""
+    path = declare_all(node, [vehicle_spec()])['vehicle_description']
+    return load_vehicle(path or config_path('vehicle.yaml'))
+
+
+# ---------------------------------------------------------------- message checks
+def named_values(msg, names: Sequence[str], field: str, required: bool = True):
+    """Return msg.<field> reordered to ``names`` as a float array (or None if empty).
+
+    :raises ChugoError: on unknown or missing names, a length mismatch or non-finite values.
+    """
+    got = list(msg.name)
+    values = list(getattr(msg, field))
+    if not values:
+        if required:
+            raise ChugoError(f'{field} is empty')
+        return None
+    if len(values) != len(got):
+        raise ChugoError(f'{len(got)} names but {len(values)} {field} values')
+    if len(set(got)) != len(got):
+        raise ChugoError('duplicate joint names')
+    unknown = set(got) - set(names)
+    if unknown:
+        raise ChugoError(f'unknown names {sorted(unknown)}')
+    missing = [n for n in names if n not in got]
+    if missing:
+        raise ChugoError(f'missing names {missing}')
+    array = np.array([values[got.index(n)] for n in names], dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ChugoError(f'non-finite {field}')
+    return array
+
+
+def check_stamp(stamp_s: float, now_s: float, max_age_s: float, max_ahead_s: float = 1.0):
+    """Raise ChugoError if a stamp is implausible against the node clock (0 = no clock yet)."""
+    if not math.isfinite(stamp_s) or stamp_s <= 0.0:
+        raise ChugoError('missing header stamp')
+    if now_s <= 0.0:
+        return
+    if stamp_s > now_s + max_ahead_s:
+        raise ChugoError(f'stamp {stamp_s:.3f} s is ahead of the clock ({now_s:.3f} s)')
+    if stamp_s < now_s - max_age_s:
+        raise ChugoError(f'stamp {stamp_s:.3f} s is older than {max_age_s} s')
+
+
+# ---------------------------------------------------------------- diagnostics
+class Diagnostics:
+    """Counters, input rates and a throttled warning, published as a DiagnosticArray.
+
+    :param node: the owning node (publishes ``diagnostics``, logs warnings).
+    :param period_s: publication period in wall time (steady clock).
+    """
+
+    def __init__(self, node, expected_stream: str | None = None, period_s: float = 1.0,
+                 warn_period_s: float = 2.0):
+        self.node = node
+        self.expected_stream = expected_stream
+        self._drops_in_period = 0
+        self.counters: dict[str, int] = {}
+        self.values: dict[str, str] = {}
+        self._rate_counts: dict[str, int] = {}
+        self._rates: dict[str, float] = {}
+        self._last = time.monotonic()
+        self._warned: dict[str, float] = {}
+        self.warn_period_s = warn_period_s
+        self.level = OK
+        self.message = 'ok'
+        self._pub = node.create_publisher(DiagnosticArray, 'diagnostics', DIAGNOSTICS_QOS)
+        self._timer = node.create_timer(period_s, self.publish, clock=steady_clock())
+
+    def count(self, key: str, n: int = 1) -> None:
+        """Add to a counter."""
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def tick(self, stream: str) -> None:
+        """Count one message of a stream for its rate."""
+        self._rate_counts[stream] = self._rate_counts.get(stream, 0) + 1
+
+    def drop(self, reason_key: str, why: str) -> None:
+        """Count a dropped message and warn about it, throttled per reason."""
+        self.count('dropped')
+        self.count(reason_key)
+        self._drops_in_period += 1
+        now = time.monotonic()
+        if now - self._warned.get(reason_key, -1e9) >= self.warn_period_s:
+            self._warned[reason_key] = now
+            total = self.counters[reason_key]
+            self.node.get_logger().warning(f'dropped {reason_key} ({total} so far): {why}')
+
+    def set_status(self, level: int, message: str) -> None:
+        """Set the level and message of the next report."""
+        self.level, self.message = level, message
+
+    def build(self) -> DiagnosticArray:
+        """Return the current report (rates over the time since the last one)."""
+        now = time.monotonic()
+        span = max(now - self._last, 1e-6)
+        self._rates = {k: v / span for k, v in self._rate_counts.items()}
+        self._rate_counts = {k: 0 for k in self._rate_counts}
+        self._last = now
+        level, message = self.level, self.message
+        if self._drops_in_period and level == OK:
+            level, message = WARN, f'{self._drops_in_period} message(s) dropped'
+        self._drops_in_period = 0
+        if self.expected_stream and self._rates.get(self.expected_stream, 0.0) == 0.0:
+            level, message = max(level, WARN), f'no {self.expected_stream} received'
+        status = DiagnosticStatus(level=level, name=f'{self.node.get_name()}',
+                                  message=message,
+                                  hardware_id=self.node.get_fully_qualified_name())
+        items = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())]
+        items += [KeyValue(key=f'rate_{k}_hz', value=f'{v:.2f}')
+                  for k, v in sorted(self._rates.items())]
+        items += [KeyValue(key=k, value=str(v)) for k, v in sorted(self.values.items())]
+        status.values = items
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        return array
+
+    def publish(self) -> None:
+        """Publish the current report."""
+        self._pub.publish(self.build())

@@ -1,0 +1,195 @@
+"""body_estimator: passive joints + body tilt + wheel speeds → body_configuration and odom.
+
+Subscribes ``passive_joint_states``, ``body_tilt`` and ``wheel_states``; when the three latest
+samples agree in stamp (within ``sync_tolerance_s``) it runs the ROS-free
+:class:`ConfigurationEstimator` and :class:`ConfigurationOdometry` and publishes
+``body_configuration`` (θa, θb, α_rear, α_middle, α_front) and ``odom``, both stamped with
+the wheel sample's stamp. θb = −pitch (REP-103) of ``body_tilt``; θa = ``joint_1``.
+"""
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.params import estimator_settings, estimator_specs
+from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
+                                         load_vehicle_param, named_values, OK,
+                                         on_parameter_change, stamp_to_s, WARN)
+from chugo_vehicle.nodes._main import run_node
+
+#: A stamp this far ahead of the newest accepted one is garbage, not a future sample [s].
+MAX_STAMP_JUMP_S = 5.0
+
+
+def quaternion_rpy(roll: float, pitch: float, yaw: float):
+    """Return (x, y, z, w) of the ZYX rotation yaw·pitch·roll."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+class BodyEstimator(Node):
+    """Estimate the body configuration online and integrate configuration-aware odometry."""
+
+    def __init__(self):
+        super().__init__('body_estimator')
+        self.vehicle = load_vehicle_param(self)
+        self.wheel_names = self.vehicle.wheel_names
+        self._specs = estimator_specs()
+        self.settings = estimator_settings(declare_all(self, self._specs))
+        self.kinematics = Kinematics(self.vehicle)
+        self.estimator = ConfigurationEstimator(self.vehicle, self.settings.estimator)
+        self.odometry = ConfigurationOdometry(self.vehicle)
+        self._rates = [AngleFilter(0.02) for _ in BodyConfiguration.NAMES]
+        on_parameter_change(self, self._specs, estimator_settings, self._apply)
+        self.diag = Diagnostics(self, 'wheel_states')
+        self._joints = None     # (t, theta_a, theta_a_rate)
+        self._tilt = None       # (t, theta_b, roll)
+        self._wheels = None     # (t, omega, header)
+        self._last_t = None
+        self._config_pub = self.create_publisher(JointState, 'body_configuration',
+                                                 CONTROL_QOS)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
+        self.create_subscription(JointState, 'passive_joint_states', self._on_joints,
+                                 CONTROL_QOS)
+        self.create_subscription(Vector3Stamped, 'body_tilt', self._on_tilt, CONTROL_QOS)
+        self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
+
+    def _apply(self, settings):
+        if settings.estimator != self.settings.estimator:
+            # Changing the estimator's tuning restarts its trail (documented).
+            self.estimator = ConfigurationEstimator(self.vehicle, settings.estimator)
+        self.settings = settings
+
+    # ---------------------------------------------------------------- inputs
+    def _check_stamp(self, t: float):
+        if not math.isfinite(t) or t <= 0.0:
+            raise ChugoError('missing header stamp')
+        if self._last_t is not None and t > self._last_t + MAX_STAMP_JUMP_S:
+            raise ChugoError(f'stamp {t:.3f} s jumps ahead of {self._last_t:.3f} s')
+
+    def _on_joints(self, msg: JointState):
+        self.diag.tick('passive_joint_states')
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            self._check_stamp(t)
+            pos = named_values(msg, ('joint_1', 'joint_2'), 'position')
+            vel = named_values(msg, ('joint_1', 'joint_2'), 'velocity', required=False)
+            limit = self.vehicle.pitch_joint
+            if not limit.lower_rad - 0.2 <= pos[0] <= limit.upper_rad + 0.2:
+                raise ChugoError(f'joint_1 {pos[0]:.3f} rad outside its range')
+        except ChugoError as exc:
+            self.diag.drop('bad_passive_joint_states', str(exc))
+            return
+        self._joints = (t, float(pos[0]), 0.0 if vel is None else float(vel[0]))
+        self._try_update()
+
+    def _on_tilt(self, msg: Vector3Stamped):
+        self.diag.tick('body_tilt')
+        v = msg.vector
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            self._check_stamp(t)
+            if not all(math.isfinite(a) for a in (v.x, v.y, v.z)):
+                raise ChugoError('non-finite tilt')
+            if abs(v.x) > math.pi / 2 or abs(v.y) > math.pi / 2:
+                raise ChugoError(f'tilt ({v.x:.3f}, {v.y:.3f}) rad out of range')
+        except ChugoError as exc:
+            self.diag.drop('bad_body_tilt', str(exc))
+            return
+        self._tilt = (t, -float(v.y), float(v.x))       # θb = −pitch (REP-103)
+        self._try_update()
+
+    def _on_wheels(self, msg: JointState):
+        self.diag.tick('wheel_states')
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            self._check_stamp(t)
+            omega = named_values(msg, self.wheel_names, 'velocity')
+            if np.max(np.abs(omega)) > self.settings.max_wheel_speed_radps:
+                raise ChugoError('wheel speed beyond max_wheel_speed_radps')
+        except ChugoError as exc:
+            self.diag.drop('bad_wheel_states', str(exc))
+            return
+        self._wheels = (t, omega, msg.header)
+        self._try_update()
+
+    # ---------------------------------------------------------------- update
+    def _try_update(self):
+        if self._joints is None or self._tilt is None or self._wheels is None:
+            return
+        stamps = (self._joints[0], self._tilt[0], self._wheels[0])
+        if max(stamps) - min(stamps) > self.settings.sync_tolerance_s:
+            return
+        t, omega, header = self._wheels
+        if self._last_t is not None and t <= self._last_t:
+            if t < self._last_t - 1.0:
+                # Time went backwards (a restarted simulation or bag): start over.
+                self.estimator.reset()
+                self.odometry.reset()
+                self.diag.count('resets')
+            else:
+                return
+        self._last_t = t
+        theta_a, theta_b = self._joints[1], self._tilt[1]
+        try:
+            estimate = self.estimator.update(t, theta_a, theta_b, omega)
+            q = estimate.q
+            near = self.kinematics.inverse(q).near_singular
+            odom = self.odometry.update(t, omega, q)
+        except ChugoError as exc:
+            self.diag.drop('estimator_rejected', str(exc))
+            return
+        values = q.as_array()
+        rates = [f.update(t, float(v))[1] for f, v in zip(self._rates, values)]
+        rates[0] = self._joints[2]
+        out = JointState()
+        out.header.stamp = header.stamp
+        out.header.frame_id = 'base_link'
+        out.name = list(BodyConfiguration.NAMES)
+        out.position = [float(v) for v in values]
+        out.velocity = [float(r) for r in rates]
+        out.effort = [1.0 if near else 0.0]
+        self._config_pub.publish(out)
+        self._odom_pub.publish(self._odometry_msg(header.stamp, odom, theta_b))
+        self.diag.count('published')
+        if near:
+            self.diag.count('near_singular')
+        self.diag.values['alpha_deg'] = ', '.join(f'{math.degrees(a):.1f}' for a in values[2:])
+        self.diag.values['trail_correction_m'] = f'{estimate.correction_m:.4f}'
+        self.diag.set_status(WARN if near else OK,
+                             'near-singular configuration' if near else 'ok')
+
+    def _odometry_msg(self, stamp, odom, theta_b) -> Odometry:
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.settings.odom_frame_id
+        msg.child_frame_id = self.settings.base_frame_id
+        p = msg.pose.pose.position
+        p.x, p.y, p.z = odom.x_m, odom.y_m, odom.z_m
+        roll = self._tilt[2]
+        x, y, z, w = quaternion_rpy(roll, -theta_b, odom.yaw_rad)
+        o = msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = x, y, z, w
+        msg.pose.covariance = [float(c) for c in odom.pose_covariance.ravel()]
+        lin = msg.twist.twist.linear
+        lin.x, lin.y, lin.z = (float(c) for c in odom.velocity_xyz)
+        msg.twist.twist.angular.z = float(odom.twist[2])
+        msg.twist.covariance = [float(c) for c in odom.twist_covariance.ravel()]
+        return msg
+
+
+def main(args=None) -> int:
+    """Run the body_estimator node."""
+    return run_node(BodyEstimator, args=args)

@@ -1,0 +1,159 @@
+"""reference_generator: cmd_vel + body configuration → wheel_references through K(q).
+
+Each ``body_configuration`` sample (``sim/body_configuration`` in the ``oracle`` model) is the
+trigger: the latest ``cmd_vel`` (zero if older than ``cmd_vel_timeout_s`` on the node clock)
+goes through K(q) (eq. 15 with the corrected eq. 16 of the kinematics core) and the seven
+ω_ref are published on ``wheel_references`` with the configuration sample's stamp. ``fixed``
+uses the flat K whatever q is (the paper's baseline).
+"""
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Twist, TwistStamped
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.params import reference_settings, reference_specs
+from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
+                                         load_vehicle_param, named_values, OK,
+                                         on_parameter_change, stamp_to_s, WARN)
+from chugo_vehicle.nodes._main import run_node
+
+
+def limit_twist(twist: np.ndarray, previous: np.ndarray | None, dt_s: float,
+                settings) -> np.ndarray:
+    """Clamp a body twist [ẋ, ẏ, θ̇] to the velocity limits, then rate-limit it (0 = off)."""
+    out = np.array(twist, dtype=float)
+    v_max, w_max = settings.max_linear_velocity_mps, settings.max_angular_velocity_radps
+    if v_max > 0.0:
+        out[:2] = np.clip(out[:2], -v_max, v_max)
+    if w_max > 0.0:
+        out[2] = float(np.clip(out[2], -w_max, w_max))
+    if previous is not None and dt_s > 0.0:
+        a_max, alpha_max = settings.max_linear_accel_mps2, settings.max_angular_accel_radps2
+        if a_max > 0.0:
+            step = a_max * dt_s
+            out[:2] = np.clip(out[:2], previous[:2] - step, previous[:2] + step)
+        if alpha_max > 0.0:
+            step = alpha_max * dt_s
+            out[2] = float(np.clip(out[2], previous[2] - step, previous[2] + step))
+    return out
+
+
+class ReferenceGenerator(Node):
+    """Turn the commanded body twist into per-wheel velocity references."""
+
+    def __init__(self):
+        super().__init__('reference_generator')
+        self.vehicle = load_vehicle_param(self)
+        self._specs = reference_specs()
+        self.settings = reference_settings(declare_all(self, self._specs))
+        self.kinematics = Kinematics(self.vehicle, min_cos=self.settings.min_cos)
+        on_parameter_change(self, self._specs, reference_settings, self._apply)
+        self.diag = Diagnostics(self, None)
+        self._cmd = None             # (receipt time [s, node clock], twist)
+        self._last_twist = None
+        self._last_t = None
+        self._pub = self.create_publisher(JointState, 'wheel_references', CONTROL_QOS)
+        if self.settings.use_stamped_cmd_vel:
+            self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,
+                                     COMMAND_QOS)
+        else:
+            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, COMMAND_QOS)
+        self.create_subscription(JointState, 'body_configuration',
+                                 lambda m: self._on_configuration(m, oracle=False),
+                                 CONTROL_QOS)
+        self.create_subscription(JointState, 'sim/body_configuration',
+                                 lambda m: self._on_configuration(m, oracle=True),
+                                 CONTROL_QOS)
+        self.diag.values['model'] = self.settings.model.value
+
+    def _apply(self, settings):
+        self.settings = settings
+        self.diag.values['model'] = settings.model.value
+
+    # ---------------------------------------------------------------- cmd_vel
+    def _on_cmd_stamped(self, msg: TwistStamped):
+        self._on_cmd(msg.twist)
+
+    def _on_cmd(self, msg: Twist):
+        self.diag.tick('cmd_vel')
+        twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=float)
+        rest = (msg.linear.z, msg.angular.x, msg.angular.y)
+        s = self.settings
+        if not (np.all(np.isfinite(twist)) and all(math.isfinite(v) for v in rest)):
+            self.diag.drop('bad_cmd_vel', 'non-finite cmd_vel')
+            return
+        if np.max(np.abs(twist[:2])) > s.cmd_linear_max_mps or \
+                abs(twist[2]) > s.cmd_angular_max_radps:
+            self.diag.drop('bad_cmd_vel', f'cmd_vel {twist} beyond cmd_linear_max_mps / '
+                           'cmd_angular_max_radps')
+            return
+        self._cmd = (self._now_s(), twist)
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ---------------------------------------------------------------- trigger
+    def _on_configuration(self, msg: JointState, oracle: bool):
+        model = self.settings.model
+        if oracle != (model is ReferenceModel.ORACLE):
+            return
+        stream = 'sim_body_configuration' if oracle else 'body_configuration'
+        self.diag.tick(stream)
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            if t <= 0.0:
+                raise ChugoError('missing header stamp')
+            values = named_values(msg, BodyConfiguration.NAMES, 'position')
+            if np.max(np.abs(values)) > math.pi:
+                raise ChugoError('configuration angle beyond ±π')
+            q = BodyConfiguration.from_sequence(values)
+        except ChugoError as exc:
+            self.diag.drop(f'bad_{stream}', str(exc))
+            return
+        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
+            self.diag.drop('out_of_order', f'stamp {t:.4f} s not after {self._last_t:.4f} s')
+            return
+        dt = 0.0 if self._last_t is None else t - self._last_t
+        self._last_t = t
+        s = self.settings
+        twist = np.zeros(3)
+        if self._cmd is None:
+            self.diag.values['cmd_vel'] = 'none yet'
+        elif self._now_s() - self._cmd[0] > s.cmd_vel_timeout_s:
+            self.diag.count('cmd_vel_timeouts')
+            self.diag.values['cmd_vel'] = 'timed out: zero references'
+        else:
+            twist = self._cmd[1]
+            self.diag.values['cmd_vel'] = 'fresh'
+        twist = limit_twist(twist, self._last_twist, dt, s)
+        self._last_twist = twist
+        try:
+            omega, result = self.kinematics.wheel_references(twist, q, model)
+        except ChugoError as exc:
+            self.diag.drop('kinematics_rejected', str(exc))
+            return
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.name = list(self.kinematics.wheel_names)
+        out.velocity = [float(w) for w in omega]
+        self._pub.publish(out)
+        self.diag.count('published')
+        if result.near_singular:
+            self.diag.count('near_singular')
+            self.diag.set_status(WARN, f'near-singular K(q) (min |cos| '
+                                 f'{result.min_abs_cos:.3f}): ratios clamped')
+        else:
+            self.diag.set_status(OK, 'ok')
+        self.diag.values['group_ratios'] = ', '.join(
+            f'{g}={k:.3f}' for g, k in result.group_ratios.items())
+
+
+def main(args=None) -> int:
+    """Run the reference_generator node."""
+    return run_node(ReferenceGenerator, args=args)

@@ -1,0 +1,94 @@
+"""sensor_bridge: I/O card volts → calibrated, filtered passive-joint angles and body tilt.
+
+Subscribes ``analog_inputs`` (JointState, position = volts of ``pot_joint_1``,
+``pot_joint_2``, ``tilt_1``, ``tilt_2``); publishes ``passive_joint_states`` (``joint_1`` =
+θa, ``joint_2`` = roll joint; position [rad], velocity [rad/s]) and ``body_tilt``
+(Vector3Stamped, REP-103: x = roll, y = pitch [rad]), both with the input's stamp.
+"""
+from __future__ import annotations
+
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
+from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
+                                         named_values, OK, on_parameter_change, stamp_to_s,
+                                         WARN)
+from chugo_vehicle.nodes._main import run_node
+
+#: Output joint (or tilt axis) fed by each channel.
+OUTPUTS = {'pot_joint_1': 'joint_1', 'pot_joint_2': 'joint_2', 'tilt_1': 'pitch',
+           'tilt_2': 'roll'}
+
+
+class SensorBridge(Node):
+    """Calibrate and filter the potentiometers and tilt meters."""
+
+    def __init__(self):
+        super().__init__('sensor_bridge')
+        self._specs = bridge_specs()
+        self.settings = bridge_settings(declare_all(self, self._specs))
+        self._filters = {}
+        self._make_filters()
+        on_parameter_change(self, self._specs, bridge_settings, self._apply)
+        self.diag = Diagnostics(self, 'analog_inputs')
+        self._last_stamp = None
+        self._joints_pub = self.create_publisher(JointState, 'passive_joint_states',
+                                                 CONTROL_QOS)
+        self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', CONTROL_QOS)
+        self.create_subscription(JointState, 'analog_inputs', self._on_analog, CONTROL_QOS)
+        self.diag.values['filter_lag_s'] = self.settings.filter_time_constant_s
+
+    def _make_filters(self):
+        self._filters = {ch: AngleFilter(self.settings.filter_time_constant_s,
+                                         self.settings.max_gap_s) for ch in CHANNELS}
+
+    def _apply(self, settings):
+        filters_change = (settings.filter_time_constant_s !=
+                          self.settings.filter_time_constant_s
+                          or settings.max_gap_s != self.settings.max_gap_s)
+        self.settings = settings
+        if filters_change:
+            self._make_filters()
+        self.diag.values['filter_lag_s'] = settings.filter_time_constant_s
+
+    def _on_analog(self, msg: JointState):
+        self.diag.tick('analog_inputs')
+        t = stamp_to_s(msg.header.stamp)
+        try:
+            volts = named_values(msg, CHANNELS, 'position')
+            if t <= 0.0:
+                raise ChugoError('missing header stamp')
+            if self._last_stamp is not None and t < self._last_stamp:
+                raise ChugoError(f'stamp {t:.4f} s goes backwards')
+            angles = {ch: self.settings.channels[ch].to_angle(float(v))
+                      for ch, v in zip(CHANNELS, volts)}
+        except ChugoError as exc:
+            self.diag.drop('bad_analog_inputs', str(exc))
+            self.diag.set_status(WARN, f'dropping analog_inputs: {exc}')
+            return
+        self._last_stamp = t
+        out = {OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
+        joints = JointState()
+        joints.header.stamp = msg.header.stamp
+        joints.header.frame_id = msg.header.frame_id
+        joints.name = ['joint_1', 'joint_2']
+        joints.position = [out['joint_1'][0], out['joint_2'][0]]
+        joints.velocity = [out['joint_1'][1], out['joint_2'][1]]
+        tilt = Vector3Stamped()
+        tilt.header.stamp = msg.header.stamp
+        tilt.header.frame_id = 'base_link'
+        tilt.vector.x = out['roll'][0]
+        tilt.vector.y = out['pitch'][0]
+        self._joints_pub.publish(joints)
+        self._tilt_pub.publish(tilt)
+        self.diag.count('published')
+        self.diag.set_status(OK, 'ok')
+
+
+def main(args=None) -> int:
+    """Run the sensor_bridge node."""
+    return run_node(SensorBridge, args=args)

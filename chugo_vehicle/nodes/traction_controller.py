@@ -1,0 +1,224 @@
+"""traction_controller: wheel_references + wheel_states → PID torques with common saturation.
+
+Each ``wheel_states`` sample at stamp t is answered by one ``wheel_effort_commands`` message
+with stamp t (lockstep matches on it). The reference used is the newest one stamped strictly
+before t — in lockstep, the one computed from sample t−1, since the reference for t needs
+three more hops (bridge → estimator → generator). If the reference for the previous sample
+has not arrived yet, the answer waits for it at most ``reference_wait_s`` (wall time), which
+keeps lockstep runs deterministic without stalling on a lost message. Torques: eq. (17) per
+wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pid`).
+
+Safety: no reference, or one older than ``reference_timeout_s`` against the sample → zero
+torque (integrators reset); no ``wheel_states`` for ``sensor_timeout_s`` of wall time → one
+zero-torque command stamped with the node clock. Both are counted on ``diagnostics``.
+"""
+from __future__ import annotations
+
+from collections import deque
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import controller_settings, controller_specs
+from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
+                                         load_vehicle_param, named_values, OK,
+                                         on_parameter_change, stamp_to_s, steady_clock,
+                                         WARN)
+from chugo_vehicle.nodes._main import run_node
+
+#: A stamp this far beyond the newest accepted one is garbage [s].
+MAX_STAMP_JUMP_S = 5.0
+
+
+class TractionController(Node):
+    """PID torque control of every wheel (eq. 17) with the common saturation c (eq. 18–19)."""
+
+    def __init__(self):
+        super().__init__('traction_controller')
+        self.vehicle = load_vehicle_param(self)
+        self.wheel_names = self.vehicle.wheel_names
+        limit = self.vehicle.motor.torque_limit_nm
+        self._specs = controller_specs(limit)
+        self.settings = controller_settings(declare_all(self, self._specs), limit)
+        self.pid = WheelPid(len(self.wheel_names), self.settings.gains)
+        on_parameter_change(self, self._specs, lambda v: controller_settings(v, limit),
+                            self._apply)
+        self.diag = Diagnostics(self, 'wheel_states')
+        self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
+        self._prev_sample_t = None         # stamp of the previous wheel sample [s]
+        self._last_answer_t = None         # stamp of the last PID update [s]
+        self._pending = None               # (t, ω, header, deadline [monotonic s])
+        self._last_arrival = None          # monotonic time of the last wheel sample
+        self._zeroed = False
+        self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
+        self.create_subscription(JointState, 'wheel_references', self._on_reference,
+                                 CONTROL_QOS)
+        self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
+        self._wait_timer = self.create_timer(0.002, self._on_wait_timer,
+                                             clock=steady_clock())
+        self._wait_timer.cancel()
+        self.create_timer(min(self.settings.sensor_timeout_s / 2.0, 0.1), self._on_watchdog,
+                          clock=steady_clock())
+        self._update_values()
+
+    def _apply(self, settings):
+        self.pid.set_gains(settings.gains)
+        self.settings = settings
+        self._update_values()
+
+    def _update_values(self):
+        g = self.settings.gains
+        self.diag.values.update({'kp': g.kp, 'ki': g.ki, 'kd': g.kd,
+                                 'torque_max_nm': g.torque_max_nm})
+
+    # ---------------------------------------------------------------- inputs
+    def _check(self, msg: JointState, field: str, last_t):
+        t = stamp_to_s(msg.header.stamp)
+        if not math.isfinite(t) or t <= 0.0:
+            raise ChugoError('missing header stamp')
+        if last_t is not None and t > last_t + MAX_STAMP_JUMP_S:
+            raise ChugoError(f'stamp {t:.3f} s jumps ahead of {last_t:.3f} s')
+        values = named_values(msg, self.wheel_names, field)
+        if np.max(np.abs(values)) > self.settings.max_wheel_speed_radps:
+            raise ChugoError(f'{field} beyond max_wheel_speed_radps')
+        return t, values
+
+    def _on_reference(self, msg: JointState):
+        self.diag.tick('wheel_references')
+        last = self._refs[-1][0] if self._refs else None
+        try:
+            t, omega_ref = self._check(msg, 'velocity', last)
+        except ChugoError as exc:
+            self.diag.drop('bad_wheel_references', str(exc))
+            return
+        if last is not None and t <= last:
+            if t < last - 1.0:
+                self._refs.clear()         # time restarted
+            else:
+                self.diag.drop('out_of_order_references', f'stamp {t:.4f} s not after '
+                               f'{last:.4f} s')
+                return
+        self._refs.append((t, omega_ref))
+        if self._pending is not None and self._reference_ready(self._pending[0]):
+            self._answer(*self._pending[:3])
+
+    def _on_wheels(self, msg: JointState):
+        self.diag.tick('wheel_states')
+        try:
+            t, omega = self._check(msg, 'velocity', self._prev_sample_t)
+        except ChugoError as exc:
+            self.diag.drop('bad_wheel_states', str(exc))
+            return
+        if self._prev_sample_t is not None and t <= self._prev_sample_t:
+            if t < self._prev_sample_t - 1.0:
+                self._restart()
+            else:
+                self.diag.drop('out_of_order_wheel_states', f'stamp {t:.4f} s not after '
+                               f'{self._prev_sample_t:.4f} s')
+                return
+        self._last_arrival = time.monotonic()
+        self._zeroed = False
+        if self._pending is not None:      # a newer sample supersedes the wait
+            self.diag.count('reference_late')
+            self._answer(*self._pending[:3])
+        prev = self._prev_sample_t
+        self._prev_sample_t = t
+        if prev is None or self.settings.reference_wait_s <= 0.0 or \
+                self._reference_ready(t, prev):
+            self._answer(t, omega, msg.header)
+        else:
+            self._pending = (t, omega, msg.header,
+                             time.monotonic() + self.settings.reference_wait_s, prev)
+            self._wait_timer.reset()
+
+    def _restart(self):
+        """Time went backwards (a restarted simulation or bag): forget everything."""
+        self._refs.clear()
+        self._prev_sample_t = None
+        self._last_answer_t = None
+        self._pending = None
+        self.pid.reset()
+        self.diag.count('resets')
+
+    def _reference_ready(self, t: float, prev: float | None = None) -> bool:
+        """Return True if the reference for the sample before ``t`` is there."""
+        if prev is None:
+            prev = self._pending[4] if self._pending is not None else None
+        return any(prev <= rt < t for rt, _ in self._refs) if prev is not None else True
+
+    def _on_wait_timer(self):
+        if self._pending is None:
+            self._wait_timer.cancel()
+            return
+        if time.monotonic() >= self._pending[3]:
+            self.diag.count('reference_late')
+            self._answer(*self._pending[:3])
+
+    def _on_watchdog(self):
+        if self._last_arrival is None or self._zeroed:
+            return
+        if time.monotonic() - self._last_arrival > self.settings.sensor_timeout_s:
+            self._zeroed = True
+            self.pid.reset()
+            self._last_answer_t = None
+            self.diag.count('sensor_timeouts')
+            self.diag.set_status(ERROR, 'wheel_states timed out: zero torque')
+            msg = JointState()
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.name = list(self.wheel_names)
+            msg.effort = [0.0] * len(self.wheel_names)
+            self._pub.publish(msg)
+
+    # ---------------------------------------------------------------- control step
+    def _answer(self, t: float, omega: np.ndarray, header):
+        self._pending = None
+        self._wait_timer.cancel()
+        s = self.settings
+        ref = None
+        for rt, values in reversed(self._refs):
+            if rt < t:
+                ref = (rt, values)
+                break
+        n = len(self.wheel_names)
+        if ref is None or t - ref[0] > s.reference_timeout_s:
+            torque = np.zeros(n)
+            c = 1.0
+            self.pid.reset()
+            self._last_answer_t = None
+            self.diag.count('reference_timeouts')
+            self.diag.set_status(WARN, 'no fresh wheel_references: zero torque')
+        else:
+            dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
+            if not 0.0 < dt <= 10.0 * s.control_period_s:
+                self.pid.reset()
+                dt = s.control_period_s
+            try:
+                result = self.pid.update(ref[1], omega, dt)
+                torque, c = result.torque_nm, result.c
+            except ChugoError as exc:            # defensive: inputs were checked already
+                self.diag.drop('pid_rejected', str(exc))
+                torque, c = np.zeros(n), 1.0
+                self.pid.reset()
+            self._last_answer_t = t
+            self.diag.values['reference_age_s'] = f'{t - ref[0]:.4f}'
+            self.diag.set_status(OK, 'ok' if c >= 1.0 else f'saturated, c = {c:.3f}')
+        self.diag.values['c'] = f'{c:.4f}'
+        if c < 1.0:
+            self.diag.count('saturated_cycles')
+        msg = JointState()
+        msg.header.stamp = header.stamp
+        msg.header.frame_id = header.frame_id
+        msg.name = list(self.wheel_names)
+        msg.effort = [float(x) for x in torque]
+        self._pub.publish(msg)
+        self.diag.count('published')
+
+
+def main(args=None) -> int:
+    """Run the traction_controller node."""
+    return run_node(TractionController, args=args)

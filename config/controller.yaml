@@ -1,0 +1,50 @@
+# Parameters of the four control nodes (Chugo et al. 2009), one section per node.
+# Every value here is also the node's declared default unless noted; ranges and meanings are
+# in each parameter's descriptor (`ros2 param describe`) and in docs/nodes.md.
+sensor_bridge:
+  ros__parameters:
+    filter_time_constant_s: 0.02     # first-order low-pass: angle lag 0.02 s, rate lag ~0.04 s
+    max_gap_s: 0.5                   # a longer gap between samples restarts the filter [s]
+    input_min_v: 0.0                 # the I/O card's valid input range [V]
+    input_max_v: 5.0
+    # Nominal transfer of the prototype's I/O card: volts = 2.5 + 2.0 * angle [rad].
+    pot_joint_1: {offset_v: 2.5, gain_rad_per_v: 0.5, sign: 1, min_rad: -1.2, max_rad: 1.2}
+    pot_joint_2: {offset_v: 2.5, gain_rad_per_v: 0.5, sign: 1, min_rad: -1.2, max_rad: 1.2}
+    tilt_1: {offset_v: 2.5, gain_rad_per_v: 0.5, sign: 1, min_rad: -1.2, max_rad: 1.2}
+    tilt_2: {offset_v: 2.5, gain_rad_per_v: 0.5, sign: 1, min_rad: -1.2, max_rad: 1.2}
+
+body_estimator:
+  ros__parameters:
+    sync_tolerance_s: 0.002          # joint / tilt / wheel samples within this are one sample
+    geometry_sigma_m: 0.004          # trust in "the rear axle lies on the front axle's trail"
+    odometry_sigma_m: 0.02           # trust in the odometric middle-axle position
+    search_window_m: 0.03            # ± window of the rear-link position check
+    max_wheel_speed_radps: 200.0     # faster wheel speeds are garbage
+    odom_frame_id: odom
+    base_frame_id: base_link
+
+reference_generator:
+  ros__parameters:
+    model: proposed                  # proposed | fixed | oracle
+    use_stamped_cmd_vel: false
+    cmd_vel_timeout_s: 0.5           # older cmd_vel -> zero references
+    cmd_linear_max_mps: 2.0          # faster commands are rejected as garbage
+    cmd_angular_max_radps: 6.0
+    max_linear_velocity_mps: 0.0     # optional limits, 0 = off
+    max_angular_velocity_radps: 0.0
+    max_linear_accel_mps2: 0.0
+    max_angular_accel_radps2: 0.0
+    min_cos: 0.2                     # K(q) ratio clamp (kinematics core default)
+
+traction_controller:
+  ros__parameters:
+    kp: 1.0                          # eq. (17) [N·m/(rad/s)]
+    ki: 10.0                         # [N·m/rad]
+    kd: 0.0                          # on the filtered measurement [N·m·s/(rad/s)]
+    derivative_filter_s: 0.02
+    torque_max_nm: 4.0               # tau_max of eq. (18); = motor.torque_limit_nm in vehicle.yaml
+    reference_timeout_s: 0.05        # reference older than this vs. the wheel sample -> zero torque
+    sensor_timeout_s: 0.25           # no wheel_states for this long (wall) -> zero torque
+    reference_wait_s: 0.02           # max wait for the previous sample's reference (wall)
+    control_period_s: 0.01
+    max_wheel_speed_radps: 200.0
