@@ -1,0 +1,205 @@
+"""bag_recorder over real DDS: every type byte-identical, QoS, SIGTERM, SIGKILL, disk errors."""
+import os
+import resource
+import signal
+import subprocess
+import time
+
+import pytest
+
+from chugo_vehicle.bag.reader import open_bag
+from test_bag_format import sample_messages
+
+from conftest import executable, wait_for
+
+pytestmark = pytest.mark.ros
+
+
+def _cli(*args):
+    return subprocess.run([executable('chugo'), *args], capture_output=True, text=True,
+                          timeout=60)
+
+
+def _ros_array(items) -> str:
+    return '[' + ', '.join(items) + ']'
+
+
+@pytest.fixture
+def test_node(ros_context):
+    """Yield a node of the test process and an executor spinning it on demand."""
+    from rclpy.executors import SingleThreadedExecutor
+    import rclpy
+    node = rclpy.create_node('bag_test_publisher', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    yield node, lambda: executor.spin_once(timeout_sec=0.01)
+    executor.remove_node(node)
+    node.destroy_node()
+
+
+def _pad4(data: bytes) -> bytes:
+    return data + b'\x00' * (-len(data) % 4)
+
+
+def _recorder_args(output, topics, **params):
+    args = ['--ros-args', '-p', f'output:={output}', '-p', f'topics:={_ros_array(topics)}',
+            '-p', 'discovery_period_s:=0.1']
+    for key, value in params.items():
+        args += ['-p', f'{key}:={value}']
+    return args
+
+
+def test_records_every_type_byte_identical_with_offered_qos(tmp_path, node_process,
+                                                            test_node):
+    """Late publishers of all nine types are found; SIGTERM finalizes an exact bag."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    node, spin = test_node
+    samples = sample_messages()
+    output = tmp_path / 'run'
+    recorder = node_process('bag_recorder',
+                            *_recorder_args(output, [t for t, _, _ in samples], name='cap'))
+    publishers = {}
+    for topic, _, msg in samples:
+        if topic == '/robot_description':
+            qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        elif topic == '/body_tilt':
+            qos = QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT)
+        else:
+            qos = QoSProfile(depth=10)
+        publishers[topic] = node.create_publisher(type(msg), topic, qos)
+    # The latched description is published before anyone listens: transient local keeps it.
+    publishers['/robot_description'].publish(samples[-1][2])
+    # An independent raw subscriber sees the wire bytes the recorder must store unchanged.
+    wire = {topic: [] for topic, _, _ in samples}
+    for topic, _, msg in samples:
+        node.create_subscription(type(msg), topic, wire[topic].append,
+                                 publishers[topic].qos_profile, raw=True)
+    assert wait_for(lambda: all(p.get_subscription_count() == 2 for p in publishers.values()),
+                    timeout=15, spin=spin), recorder.proc.stderr
+    sent = {topic: 0 for topic, _, _ in samples}
+    sent['/robot_description'] = 1
+    for _ in range(20):
+        for topic, _, msg in samples:
+            if topic != '/robot_description':
+                publishers[topic].publish(msg)
+                sent[topic] += 1
+        spin()
+        time.sleep(0.01)
+    wait_for(lambda: sum(map(len, wire.values())) >= sum(sent.values()), timeout=2, spin=spin)
+    time.sleep(0.3)
+    recorder.proc.send_signal(signal.SIGTERM)
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    reader = open_bag(output)
+    assert reader.closed_cleanly and reader.files[0].name == 'cap_0.mcap'
+    originals = {topic: msg for topic, _, msg in samples}
+    got = {topic: [] for topic in originals}
+    for message in reader.messages():
+        # log time = receive time, publish time = send time (the latched one was sent early)
+        assert 0 <= message.log_time_ns - message.publish_time_ns < 30e9
+        if message.topic != '/robot_description':
+            assert message.log_time_ns - message.publish_time_ns < 2e9
+        got[message.topic].append(message.data)
+    for topic, data in got.items():
+        # The reference is the publisher's own serialization, as a raw subscriber in its
+        # process receives it (rclpy's serialize_message leaves alignment gaps unzeroed); across
+        # processes DDS pads the payload with zeros to a multiple of 4 bytes.
+        assert {_pad4(d) for d in wire[topic]} >= set(data), topic
+        assert all(len(d) % 4 == 0 for d in data)
+        assert deserialize_message(data[0], type(originals[topic])) == originals[topic]
+    got = {topic: len(data) for topic, data in got.items()}
+    # Best effort over loopback may in principle drop; the reliable topics must not.
+    assert {t: n for t, n in got.items() if t != '/body_tilt'} == \
+        {t: n for t, n in sent.items() if t != '/body_tilt'}
+    assert got['/body_tilt'] >= 15
+    meta = {t.name: t for t in reader.metadata.topics}
+    tilt_qos = meta['/body_tilt'].offered_qos_profiles[0]
+    assert tilt_qos.reliability == 'best_effort'
+    assert meta['/robot_description'].offered_qos_profiles[0].durability == 'transient_local'
+    assert meta['/cmd_vel'].type_name == 'geometry_msgs/msg/Twist'
+
+
+def test_sigkill_leaves_a_readable_bag_up_to_one_second_before(tmp_path, node_process,
+                                                               test_node):
+    """After kill -9 the bag is read by scanning up to <= 1 s before the kill."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    node, spin = test_node
+    output = tmp_path / 'killed'
+    recorder = node_process('bag_recorder', *_recorder_args(output, ['wheel_states']))
+    publisher = node.create_publisher(JointState, 'wheel_states', 10)
+    assert wait_for(lambda: publisher.get_subscription_count() > 0, timeout=15, spin=spin)
+    index = 0
+    start = time.monotonic()
+    while time.monotonic() - start < 2.5:
+        msg = JointState(name=['wheel_1'], position=[float(index)])
+        msg.header.stamp.sec = index
+        publisher.publish(msg)
+        index += 1
+        spin()
+        time.sleep(0.005)
+    killed_at = time.time_ns()
+    os.killpg(recorder.proc.pid, signal.SIGKILL)
+    recorder.proc.wait(timeout=10)
+    assert not (output / 'metadata.yaml').exists()
+    reader = open_bag(output)
+    assert not reader.closed_cleanly
+    assert any('not closed cleanly' in p for p in reader.problems)
+    messages = list(reader.messages())
+    assert messages, 'nothing recovered'
+    assert killed_at - messages[-1].log_time_ns <= 1_000_000_000
+    positions = [deserialize_message(m.data, JointState).position[0] for m in messages]
+    assert positions == [float(i) for i in range(len(positions))]  # no gaps, in order
+    info = _cli('bag', 'info', str(output))
+    assert info.returncode != 0
+    assert 'not closed cleanly' in info.stdout + info.stderr
+    assert 'Traceback' not in info.stderr
+    assert f'Messages:          {len(messages)}' in info.stdout
+
+
+def test_unwritable_output_fails_with_one_line(tmp_path):
+    """An output below a regular file: exit 1, one line naming the problem, no traceback."""
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    out = subprocess.run([executable('bag_recorder'), '--ros-args', '-p',
+                          f'output:={blocker}/bag'], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 1
+    assert 'Traceback' not in out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.startswith('error:')]
+    assert len(lines) == 1 and 'cannot create bag' in lines[0]
+
+
+def _limit_file_size():
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # get EFBIG instead of being killed
+    resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
+    os.setsid()
+
+
+def test_disk_full_stops_with_a_clear_error(tmp_path, test_node):
+    """When the file cannot grow (RLIMIT_FSIZE, as a full disk) the recorder exits 1."""
+    from std_msgs.msg import String
+    node, spin = test_node
+    output = tmp_path / 'full'
+    proc = subprocess.Popen([executable('bag_recorder'),
+                             *_recorder_args(output, ['chatter'], flush_period_s=0.05)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_limit_file_size)
+    try:
+        publisher = node.create_publisher(String, 'chatter', 10)
+        assert wait_for(lambda: publisher.get_subscription_count() > 0, timeout=15, spin=spin)
+        payload = String(data=os.urandom(3000).hex())  # incompressible
+        deadline = time.monotonic() + 15
+        while proc.poll() is None and time.monotonic() < deadline:
+            publisher.publish(payload)
+            spin()
+            time.sleep(0.005)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1, err
+    assert 'Traceback' not in err
+    errors = [line for line in err.splitlines() if line.startswith('error:')]
+    assert len(errors) == 1 and 'cannot write' in errors[0] and 'large' in errors[0], err
