@@ -5,12 +5,11 @@ import signal
 import subprocess
 import time
 
+from conftest import executable, wait_for
 import pytest
-
-from chugo_vehicle.bag.reader import open_bag
 from test_bag_format import sample_messages
 
-from conftest import executable, wait_for
+from chugo_vehicle.bag.reader import open_bag
 
 pytestmark = pytest.mark.ros
 
