@@ -24,7 +24,7 @@ def _ros_array(items) -> str:
 
 
 @pytest.fixture
-def test_node(ros_context):
+def probe_node(ros_context):
     """Yield a node of the test process and an executor spinning it on demand."""
     from rclpy.executors import SingleThreadedExecutor
     import rclpy
@@ -49,11 +49,11 @@ def _recorder_args(output, topics, **params):
 
 
 def test_records_every_type_byte_identical_with_offered_qos(tmp_path, node_process,
-                                                            test_node):
+                                                            probe_node):
     """Late publishers of all nine types are found; SIGTERM finalizes an exact bag."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import deserialize_message
-    node, spin = test_node
+    node, spin = probe_node
     samples = sample_messages()
     output = tmp_path / 'run'
     recorder = node_process('bag_recorder',
@@ -120,11 +120,11 @@ def test_records_every_type_byte_identical_with_offered_qos(tmp_path, node_proce
 
 
 def test_sigkill_leaves_a_readable_bag_up_to_one_second_before(tmp_path, node_process,
-                                                               test_node):
+                                                               probe_node):
     """After kill -9 the bag is read by scanning up to <= 1 s before the kill."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
-    node, spin = test_node
+    node, spin = probe_node
     output = tmp_path / 'killed'
     recorder = node_process('bag_recorder', *_recorder_args(output, ['wheel_states']))
     publisher = node.create_publisher(JointState, 'wheel_states', 10)
@@ -175,10 +175,10 @@ def _limit_file_size():
     os.setsid()
 
 
-def test_disk_full_stops_with_a_clear_error(tmp_path, test_node):
+def test_disk_full_stops_with_a_clear_error(tmp_path, probe_node):
     """When the file cannot grow (RLIMIT_FSIZE, as a full disk) the recorder exits 1."""
     from std_msgs.msg import String
-    node, spin = test_node
+    node, spin = probe_node
     output = tmp_path / 'full'
     proc = subprocess.Popen([executable('bag_recorder'),
                              *_recorder_args(output, ['chatter'], flush_period_s=0.05)],
