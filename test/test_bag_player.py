@@ -3,12 +3,13 @@ import time
 
 from conftest import wait_for
 import pytest
-from test_bag_recorder import probe_node  # noqa: F401 (fixture)
+import test_bag_recorder
 
 from chugo_vehicle.bag.qos import QosProfile
 from chugo_vehicle.bag.writer import BagWriter, WriterOptions
 
 pytestmark = pytest.mark.ros
+probe_node = test_bag_recorder.probe_node  # the recorder tests' fixture, shared
 
 START_NS = 1_700_000_000_000_000_000
 PERIOD_NS = 20_000_000  # 50 Hz
