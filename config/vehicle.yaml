@@ -9,7 +9,7 @@ vehicle:
   wheel_mass_kg: 0.30            # not in the paper; counted inside each part's mass below
   gear_ratio: 30.0               # not in the paper; motor turns per wheel turn
   motor:
-    torque_limit_nm: 4.0         # at the wheel shaft (tau_max of eq. 18); not in the paper
+    torque_limit_nm: 10.0        # at the wheel shaft (tau_max of eq. 18); not in the paper, see docs/vehicle_model.md
     rotor_inertia_kgm2: 3.0e-6   # motor side; reflected to the wheel as gear_ratio**2 * J
   links:
     rear:
@@ -30,6 +30,11 @@ vehicle:
       name: joint_2
       lower_rad: -0.35
       upper_rad: 0.35
+  # Collision boxes of the two bodies (not in the paper; docs/vehicle_model.md): the bellies
+  # sit 30 mm above the axle line so that a 0.09 m step edge meets only wheels.
+  chassis:
+    rear:  {x_m: [-0.460, -0.020], width_m: 0.300, z_m: [0.030, 0.300]}
+    front: {x_m: [ 0.020,  0.195], width_m: 0.200, z_m: [0.030, 0.150]}
   # group: which axle line of the two-link chain the wheel belongs to (rear / middle / front).
   # drive: unit vector of the direction the wheel pushes in base_link's x-y plane.
   # sign: +1 if a positive wheel velocity pushes along +drive, -1 for a mirrored mounting.

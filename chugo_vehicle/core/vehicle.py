@@ -101,6 +101,15 @@ class Motor:
 
 
 @dataclass(frozen=True)
+class ChassisBox:
+    """The collision box of one link's body (not in the paper; see docs/vehicle_model.md)."""
+
+    x_m: tuple[float, float]      # rear and front end in base_link, flat configuration
+    width_m: float                # along y, centred on the vehicle's x axis
+    z_m: tuple[float, float]      # bottom and top in base_link (0 = axle height)
+
+
+@dataclass(frozen=True)
 class VehicleDescription:
     """The whole vehicle, validated."""
 
@@ -114,6 +123,7 @@ class VehicleDescription:
     pitch_joint: PassiveJoint
     roll_joint: PassiveJoint
     wheels: tuple[Wheel, ...]
+    chassis: Mapping[str, ChassisBox] | None = None   # optional per-link collision boxes
 
     @property
     def wheel_names(self) -> tuple[str, ...]:
@@ -180,6 +190,24 @@ def _joint(raw: Any, field: str, with_position: bool) -> PassiveJoint:
     return PassiveJoint(raw['name'], lower, upper, position)
 
 
+def _chassis(raw: Any) -> dict:
+    boxes = {}
+    raw = _mapping(raw, 'chassis', set(LINKS))
+    for name in LINKS:
+        field = f'chassis.{name}'
+        box = _mapping(raw[name], field, {'x_m', 'width_m', 'z_m'})
+        x_m = _vector(box['x_m'], f'{field}.x_m', 2)
+        z_m = _vector(box['z_m'], f'{field}.z_m', 2)
+        if not x_m[0] < x_m[1]:
+            raise _fail(f'{field}.x_m', f'rear end must be below front end, got {list(x_m)}')
+        if not z_m[0] < z_m[1]:
+            raise _fail(f'{field}.z_m', f'bottom must be below top, got {list(z_m)}')
+        boxes[name] = ChassisBox(x_m=x_m, z_m=z_m,
+                                 width_m=_number(box['width_m'], f'{field}.width_m',
+                                                 positive=True))
+    return boxes
+
+
 def vehicle_from_dict(document: Any) -> VehicleDescription:
     """Validate a parsed YAML document (top key ``vehicle``) into a description.
 
@@ -188,7 +216,7 @@ def vehicle_from_dict(document: Any) -> VehicleDescription:
     top = _mapping(document, '<top>', {'vehicle'})
     raw = _mapping(top['vehicle'], 'vehicle',
                    {'name', 'wheel_radius_m', 'wheel_width_m', 'wheel_mass_kg',
-                    'gear_ratio', 'motor', 'links', 'joints', 'wheels'})
+                    'gear_ratio', 'motor', 'links', 'joints', 'wheels'}, {'chassis'})
     motor_raw = _mapping(raw['motor'], 'motor', {'torque_limit_nm', 'rotor_inertia_kgm2'})
     motor = Motor(
         torque_limit_nm=_number(motor_raw['torque_limit_nm'], 'motor.torque_limit_nm',
@@ -231,7 +259,8 @@ def vehicle_from_dict(document: Any) -> VehicleDescription:
         links=links,
         pitch_joint=_joint(joints['pitch'], 'joints.pitch', with_position=True),
         roll_joint=_joint(joints['roll'], 'joints.roll', with_position=False),
-        wheels=wheels)
+        wheels=wheels,
+        chassis=_chassis(raw['chassis']) if 'chassis' in raw else None)
     rear_x = description.group_position('rear')[0]
     middle_x = description.group_position('middle')[0]
     front_x = description.group_position('front')[0]

@@ -1,0 +1,52 @@
+"""Build the scenario's terrain in a PyBullet world (flat floor, step, slope + plateau).
+
+Obstacles run across the world y axis and start at ``terrain.start_x_m``; the floor is the
+plane z = 0. Every terrain body carries the friction coefficient ``ground_mu`` (Bullet
+multiplies it with the wheel's).
+"""
+from __future__ import annotations
+
+import math
+
+from chugo_vehicle.sim.config import Terrain
+
+OBSTACLE_WIDTH_M = 20.0    # across the run (y): wide like a real step, no way around it
+
+
+def ground_height_m(terrain: Terrain, x_m: float) -> float:
+    """Return the terrain's surface height [m] at world x (the obstacle's profile)."""
+    if terrain.kind == 'flat' or x_m < terrain.start_x_m:
+        return 0.0
+    if terrain.kind == 'step':
+        return terrain.height_m if x_m <= terrain.start_x_m + terrain.length_m else 0.0
+    top = terrain.top_x_m
+    if x_m < top:
+        return (x_m - terrain.start_x_m) * math.tan(terrain.angle_rad)
+    return terrain.height_m if x_m <= top + terrain.plateau_m else 0.0
+
+
+def build_terrain(client, terrain: Terrain, ground_mu: float) -> list[int]:
+    """Create the floor and the obstacle in ``client`` (a BulletClient); return body ids."""
+    p = client
+    bodies = [p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE))]
+    half_w = 0.5 * OBSTACLE_WIDTH_M
+    if terrain.kind == 'step':
+        half = [0.5 * terrain.length_m, half_w, 0.5 * terrain.height_m]
+        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.6, 0.4, 1])
+        bodies.append(p.createMultiBody(0, shape, visual, basePosition=[
+            terrain.start_x_m + half[0], 0.0, half[2]]))
+    elif terrain.kind == 'slope':
+        x0, x1, h = terrain.start_x_m, terrain.top_x_m, terrain.height_m
+        vertices = [[x0, -half_w, 0.0], [x0, half_w, 0.0], [x1, -half_w, 0.0],
+                    [x1, half_w, 0.0], [x1, -half_w, h], [x1, half_w, h]]
+        shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices)
+        bodies.append(p.createMultiBody(0, shape))
+        half = [0.5 * terrain.plateau_m, half_w, 0.5 * h]
+        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.6, 0.4, 1])
+        position = [x1 + half[0], 0.0, half[2]]
+        bodies.append(p.createMultiBody(0, shape, visual, basePosition=position))
+    for body in bodies:
+        p.changeDynamics(body, -1, lateralFriction=ground_mu, restitution=0.0)
+    return bodies

@@ -1,0 +1,51 @@
+# vehicle_sim: the PyBullet stand-in for the prototype (docs/vehicle_model.md).
+# Node parameters live under vehicle_sim/ros__parameters; the physics, the named friction /
+# geometry profiles and the I/O card's sensor model under `simulator` (read by
+# chugo_vehicle.sim.config, not ROS parameters).
+vehicle_sim:
+  ros__parameters:
+    scenario: step              # flat | slope | step (config/scenarios.yaml)
+    profile: paper_mu04         # a profile below; the evaluation states which it used
+    mode: lockstep              # lockstep | realtime
+    seed: 0
+    control_rate_hz: 100.0
+    physics_rate_hz: 300.0      # an integer multiple of control_rate_hz
+    lockstep_timeout_s: 0.5     # wall time before a missing command counts as missed
+    step_height_m: -1.0         # < 0: the scenario's own value
+    slope_angle_deg: -1.0
+    slope_height_m: -1.0
+    gui: false
+    exit_on_end: true
+
+simulator:
+  physics:
+    physics_rate_hz: 300.0
+    control_rate_hz: 100.0
+    solver_iterations: 50
+    wheel_model: sphere             # sphere (x wheels) + thin cylinders (lateral) | cylinder
+    wheel_mu: 0.4                   # Table I static friction (Bullet: wheel_mu * ground_mu)
+    ground_mu: 1.0
+    body_mu: 0.5                    # chassis boxes against terrain
+    contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
+    contact_damping_n_s_per_m: 1100.0   # ~ 2 sqrt(k m), m ~ 3 kg per wheel
+    gravity_mps2: 9.81
+    settle_s: 0.3                   # physics time to settle at the start pose before t = 0
+  profiles:
+    paper_mu04:
+      description: Table I friction (static 0.4) as the single Bullet coefficient
+      wheel_mu: 0.4
+    climbing:
+      description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
+      wheel_mu: 0.8
+  sensors:
+    # I/O card, nominal transfer (sensor_bridge inverts exactly this; change it only together):
+    # pot_joint_1 = 2.5 + 2.0 theta_a, pot_joint_2 = 2.5 + 2.0 roll_joint_2,
+    # tilt_1 = 2.5 + 2.0 pitch_rep103 (= -theta_b), tilt_2 = 2.5 + 2.0 roll_rep103.
+    v_min: 0.0
+    v_max: 5.0
+    bits: 12                        # quantised to 4095 steps over [v_min, v_max]
+    channels:
+      pot_joint_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
+      pot_joint_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
+      tilt_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}
+      tilt_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}
