@@ -293,7 +293,21 @@ class BagReader:
                 yield from self._scan(summary, count_only=False, topics=wanted)
 
     def verify(self) -> int:
-        """Read every message (decompressing and checking CRCs); return how many are readable."""
+        """Read every record (decompressing, checking CRCs); return how many messages are readable.
+
+        Besides reading the messages through the index, indexed files are also scanned record
+        by record, so damage outside the chunks (message indexes, summary) is found too.
+        """
+        for summary in self.file_summaries:
+            if summary.indexed and not summary.problem:
+                scan = FileSummary(path=summary.path)
+                for _ in self._scan(scan, count_only=True):
+                    pass
+                if scan.problem or scan.message_count != summary.message_count:
+                    summary.problem = scan.problem or (
+                        f'{summary.path.name}: {scan.message_count} messages found by scanning, '
+                        f'{summary.message_count} in the summary')
+                    self.problems.append(summary.problem)
         self.readable_count = sum(1 for _ in self.messages())
         return self.readable_count
 
@@ -307,9 +321,10 @@ class BagReader:
                     yield BagMessage(channel.topic, types.get(channel.topic, ''), message.data,
                                      message.log_time, message.publish_time)
         except _DAMAGE as exc:
-            problem = f'{summary.path.name} is damaged ({_describe(exc)}): stopped reading there'
-            summary.problem = summary.problem or problem
-            self.problems.append(problem)
+            if summary.problem is None:
+                summary.problem = (f'{summary.path.name} is damaged ({_describe(exc)}): '
+                                   'stopped reading there')
+                self.problems.append(summary.problem)
 
 
 def open_bag(path) -> BagReader:
