@@ -1,4 +1,4 @@
-"""``chugo bag info|play|record`` on good and bad input: one clear line, exit != 0, no traceback."""
+"""``chugo bag info|play|record`` on good and bad input: one clear line, exit != 0."""
 import shutil
 import signal
 import subprocess
