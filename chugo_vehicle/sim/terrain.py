@@ -37,16 +37,17 @@ def build_terrain(client, terrain: Terrain, ground_mu: float) -> list[int]:
         bodies.append(p.createMultiBody(0, shape, visual, basePosition=[
             terrain.start_x_m + half[0], 0.0, half[2]]))
     elif terrain.kind == 'slope':
+        # Ramp and plateau as one convex prism: no seam at the top edge to catch a wheel.
         x0, x1, h = terrain.start_x_m, terrain.top_x_m, terrain.height_m
-        vertices = [[x0, -half_w, 0.0], [x0, half_w, 0.0], [x1, -half_w, 0.0],
-                    [x1, half_w, 0.0], [x1, -half_w, h], [x1, half_w, h]]
+        x2 = x1 + terrain.plateau_m
+        vertices = [[x, y, z] for y in (-half_w, half_w)
+                    for x, z in ((x0, 0.0), (x1, h), (x2, h), (x2, 0.0))]
         shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices)
-        bodies.append(p.createMultiBody(0, shape))
-        half = [0.5 * terrain.plateau_m, half_w, 0.5 * h]
-        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half)
-        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.6, 0.4, 1])
-        position = [x1 + half[0], 0.0, half[2]]
-        bodies.append(p.createMultiBody(0, shape, visual, basePosition=position))
+        visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices,
+                                     indices=[0, 1, 2, 0, 2, 3, 4, 6, 5, 4, 7, 6, 0, 4, 5, 0, 5, 1,
+                                              1, 5, 6, 1, 6, 2, 2, 6, 7, 2, 7, 3],
+                                     rgbaColor=[0.7, 0.6, 0.4, 1])
+        bodies.append(p.createMultiBody(0, shape, visual))
     for body in bodies:
         p.changeDynamics(body, -1, lateralFriction=ground_mu, restitution=0.0)
     return bodies

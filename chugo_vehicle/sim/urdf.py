@@ -88,7 +88,7 @@ def _body_com(vehicle: VehicleDescription, link: str, extra_mass: float,
     mass = part.mass_kg - len(wheels) * vehicle.wheel_mass_kg - extra_mass
     if mass <= 0.0:
         raise ChugoError(f'vehicle description: links.{link}.mass_kg ({part.mass_kg}) must '
-                         f'exceed its {len(wheels)} wheels\' mass')
+                         f"exceed its {len(wheels)} wheels' mass")
     moment = [part.mass_kg * c for c in part.com_m]
     for wheel in wheels:
         for axis in range(3):

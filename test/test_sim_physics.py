@@ -1,0 +1,92 @@
+"""The simulator's physics: holonomic flat-floor motion, determinism, climbing."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from chugo_vehicle.core.kinematics import ReferenceModel
+from chugo_vehicle.sim.config import load_scenario, load_sim_config
+from chugo_vehicle.sim.harness import ReferenceTracker, run_closed_loop, TrackerGains
+from chugo_vehicle.sim.simulator import RunState, VehicleSimulator
+
+NO_HEADING_HOLD = TrackerGains(heading_gain_per_s=0.0)
+
+
+@pytest.mark.parametrize('twist, axis', [((0.25, 0.0, 0.0), 0), ((0.0, 0.2, 0.0), 1),
+                                         ((0.0, 0.0, 0.5), 2)])
+def test_holonomic_on_flat_floor(prototype, twist, axis):
+    """Commanded ẋ, ẏ, θ̇ (through the kinematics core) are achieved within 5 % (steady)."""
+    config = load_sim_config(profile='paper_mu04')
+    scenario = load_scenario('flat')
+    with VehicleSimulator(prototype, config, scenario, seed=0) as sim:
+        steps = int(4.0 / sim.control_period_s)
+        tracker = ReferenceTracker(sim, ReferenceModel.PROPOSED, twist, NO_HEADING_HOLD)
+        rows = []
+        sample = sim.sample()
+        for _ in range(steps):
+            sim.apply_torques(tracker(sample))
+            sample = sim.step()
+            truth = sample.truth
+            rows.append((sample.t_s, *truth.base_position_m[:2], truth.yaw_rad))
+    rows = np.array(rows)
+    steady = rows[rows[:, 0] >= 2.0]
+    t, x, y, yaw = steady.T
+    yaw = np.unwrap(yaw)
+    dt = t[-1] - t[0]
+    heading = 0.5 * (yaw[0] + yaw[-1])
+    dx, dy = x[-1] - x[0], y[-1] - y[0]
+    achieved = np.array([(np.cos(heading) * dx + np.sin(heading) * dy) / dt,
+                         (-np.sin(heading) * dx + np.cos(heading) * dy) / dt,
+                         (yaw[-1] - yaw[0]) / dt])
+    assert achieved[axis] == pytest.approx(twist[axis], rel=0.05)
+    others = [i for i in range(3) if i != axis]
+    scale = 0.3 if axis == 2 else 1.0          # rad/s against m/s: lever of 0.3 m
+    assert np.all(np.abs(achieved[others]) * np.array([1.0 if i < 2 else scale for i in others])
+                  < 0.05 * abs(twist[axis]) * (1.0 if axis < 2 else 0.3) + 0.005)
+
+
+def _trajectory(prototype, seed, steps=150):
+    config = load_sim_config(profile='paper_mu04')
+    rng = np.random.default_rng(123)
+    torques = rng.uniform(-1.5, 1.5, size=(steps, 7))
+    with VehicleSimulator(prototype, config, load_scenario('step'), seed=seed) as sim:
+        rows = []
+        for tau in torques:
+            sim.apply_torques(tau)
+            s = sim.step()
+            rows.append(np.concatenate([s.wheel_position_rad, s.wheel_velocity_radps,
+                                        s.analog_v, s.truth.base_position_m,
+                                        s.truth.base_orientation_xyzw,
+                                        s.truth.normal_force_n]))
+    return np.array(rows)
+
+
+def test_deterministic_bit_for_bit(prototype):
+    """Same scenario, seed and torques ⇒ the identical trajectory; another seed ⇒ other noise."""
+    a = _trajectory(prototype, seed=5)
+    b = _trajectory(prototype, seed=5)
+    assert a.tobytes() == b.tobytes()
+    c = _trajectory(prototype, seed=6)
+    assert not np.array_equal(a[:, 14:18], c[:, 14:18])         # analog noise differs
+    np.testing.assert_array_equal(a[:, :14], c[:, :14])           # physics does not
+
+
+def test_step_climb_with_proposed_references(prototype):
+    """The ``climbing`` profile passes the 0.09 m step with body-configuration references."""
+    config = load_sim_config(profile='climbing')
+    with VehicleSimulator(prototype, config, load_scenario('step'), seed=0) as sim:
+        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
+    assert trace.status.state is RunState.SUCCESS, trace.status.text
+    a = trace.arrays()
+    assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02          # up on the step
+    assert a['configuration'][:, 0].max() > 0.3                   # the front link lifted
+    assert trace.status.t_s < 25.0
+
+
+def test_paper_friction_cannot_climb_the_step(prototype):
+    """At Table I's μ = 0.4 the 0.09 m step (above the axle) is not passed — the finding."""
+    config = load_sim_config(profile='paper_mu04')
+    with VehicleSimulator(prototype, config, load_scenario('step'), seed=0) as sim:
+        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
+    assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
+    assert trace.status.progress_m < 0.0          # the rear group never reached the step
