@@ -42,7 +42,8 @@ traction_controller:
     ki: 10.0                         # [N·m/rad]
     kd: 0.0                          # on the filtered measurement [N·m·s/(rad/s)]
     derivative_filter_s: 0.02
-    torque_max_nm: 4.0               # tau_max of eq. (18); = motor.torque_limit_nm in vehicle.yaml
+    # torque_max_nm: tau_max of eq. (18); not set here so it defaults to (and is capped by)
+    # motor.torque_limit_nm in config/vehicle.yaml.
     reference_timeout_s: 0.05        # reference older than this vs. the wheel sample -> zero torque
     sensor_timeout_s: 0.25           # no wheel_states for this long (wall) -> zero torque
     reference_wait_s: 0.02           # max wait for the previous sample's reference (wall)

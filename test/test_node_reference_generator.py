@@ -1,0 +1,137 @@
+"""reference_generator over real DDS: K(q)·Ẋ, models, cmd_vel timeout, garbage."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+NAMES = ['theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front']
+
+
+def _start(ros_context, node_process, repo_root, *overrides):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from node_helpers import Probe
+    from sensor_msgs.msg import JointState
+    args = ['--ros-args', '--params-file', str(repo_root / 'config' / 'controller.yaml')]
+    for o in overrides:
+        args += ['-p', o]
+    node_process('reference_generator', *args)
+    probe = Probe(ros_context)
+    probe.publisher(Twist, 'cmd_vel')
+    probe.publisher(JointState, 'body_configuration')
+    probe.publisher(JointState, 'sim/body_configuration')
+    probe.collect(JointState, 'wheel_references')
+    probe.collect(DiagnosticArray, 'diagnostics')
+    assert probe.wait_for_subscribers(['cmd_vel', 'body_configuration',
+                                       'sim/body_configuration'])
+    assert probe.wait_for_publishers(['wheel_references'])
+    return probe
+
+
+@pytest.fixture
+def generator(ros_context, node_process, repo_root):
+    """Start reference_generator (model proposed)."""
+    probe = _start(ros_context, node_process, repo_root)
+    yield probe
+    probe.close()
+
+
+def _config(t, q, names=NAMES):
+    from node_helpers import stamp
+    from sensor_msgs.msg import JointState
+    msg = JointState()
+    msg.header.stamp = stamp(t)
+    msg.name = list(names)
+    msg.position = [float(v) for v in q]
+    return msg
+
+
+def _twist(vx=0.0, vy=0.0, wz=0.0):
+    from geometry_msgs.msg import Twist
+    msg = Twist()
+    msg.linear.x, msg.linear.y, msg.angular.z = float(vx), float(vy), float(wz)
+    return msg
+
+
+def _reference_for(probe, t, q, topic='body_configuration', timeout=5.0):
+    from node_helpers import stamp_s
+    box = probe.received['wheel_references']
+    probe.publisher(None, topic).publish(_config(t, q))
+    ok = probe.spin_until(lambda: any(stamp_s(m) == pytest.approx(t) for m in box), timeout)
+    return next((m for m in box if stamp_s(m) == pytest.approx(t)), None) if ok else None
+
+
+def test_proposed_references_follow_k_of_q(generator, prototype):
+    from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+    kin = Kinematics(prototype)
+    generator.publisher(None, 'cmd_vel').publish(_twist(0.25, 0.05, 0.1))
+    generator.spin(0.1)
+    q = [0.3, 0.1, 0.0, 0.0, 1.2]            # front group at a step face
+    answer = _reference_for(generator, 5.0, q)
+    assert answer is not None
+    assert list(answer.name) == [f'wheel_{i}' for i in range(1, 8)]
+    expected, _ = kin.wheel_references([0.25, 0.05, 0.1], BodyConfiguration(*q))
+    np.testing.assert_allclose(answer.velocity, expected, atol=1e-9)
+    flat, _ = kin.wheel_references([0.25, 0.05, 0.1])
+    assert not np.allclose(expected, flat)          # the configuration mattered
+
+
+def test_cmd_vel_timeout_gives_zero_references(generator):
+    from node_helpers import diagnostic_values
+    generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
+    generator.spin(0.1)
+    moving = _reference_for(generator, 6.0, [0.0] * 5)
+    assert max(abs(v) for v in moving.velocity) > 1.0
+    time.sleep(0.7)                                   # > cmd_vel_timeout_s = 0.5
+    stopped = _reference_for(generator, 6.01, [0.0] * 5)
+    assert list(stopped.velocity) == [0.0] * 7
+    diags = generator.received['diagnostics']
+    assert generator.spin_until(lambda: int(diagnostic_values(
+        diags, 'reference_generator').get('cmd_vel_timeouts', 0)) >= 1, 5.0)
+
+
+@pytest.mark.parametrize('bad', [
+    _config(7.01, [math.nan, 0, 0, 0, 0]),
+    _config(7.01, [0, 0, 0, 0]),
+    _config(7.01, [0] * 5, names=NAMES[:4] + ['alpha_bogus']),
+    _config(7.01, [0, 0, 0, 0, 50.0]),
+])
+def test_garbage_configuration_is_dropped(generator, bad):
+    from node_helpers import stamp_s
+    generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
+    generator.spin(0.1)
+    generator.publisher(None, 'body_configuration').publish(bad)
+    generator.spin(0.3)
+    assert not any(stamp_s(m) == pytest.approx(7.01)
+                   for m in generator.received['wheel_references'])
+    generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
+    generator.publisher(None, 'cmd_vel').publish(_twist(math.nan))   # dropped too
+    generator.spin(0.1)
+    good = _reference_for(generator, 7.02, [0.0] * 5)
+    assert good is not None and max(abs(v) for v in good.velocity) > 1.0
+
+
+def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_root,
+                                               prototype):
+    from chugo_vehicle.core.kinematics import Kinematics
+    probe = _start(ros_context, node_process, repo_root, 'model:=fixed')
+    try:
+        probe.publisher(None, 'cmd_vel').publish(_twist(0.25))
+        probe.spin(0.1)
+        answer = _reference_for(probe, 8.0, [0.3, 0.1, 0.0, 0.0, 1.2])
+        flat, _ = Kinematics(prototype).wheel_references([0.25, 0.0, 0.0])
+        np.testing.assert_allclose(answer.velocity, flat, atol=1e-9)
+        # Runtime switch to oracle: now only sim/body_configuration triggers.
+        assert probe.set_parameters('reference_generator', {'model': 'oracle'})[0].successful
+        assert not probe.set_parameters('reference_generator', {'model': 'psychic'})[0] \
+            .successful
+        assert _reference_for(probe, 8.01, [0.0] * 5, timeout=0.5) is None
+        assert _reference_for(probe, 8.02, [0.0] * 5, topic='sim/body_configuration') \
+            is not None
+    finally:
+        probe.close()

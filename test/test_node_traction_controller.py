@@ -1,0 +1,133 @@
+"""traction_controller over real DDS: stamp matching, eq. (17)–(19), timeouts, parameters."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+WHEELS = [f'wheel_{i}' for i in range(1, 8)]
+
+
+@pytest.fixture
+def controller(ros_context, node_process, repo_root):
+    """Start traction_controller with the project's config; yield a wired probe."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from node_helpers import Probe
+    from sensor_msgs.msg import JointState
+    node_process('traction_controller', '--ros-args', '--params-file',
+                 str(repo_root / 'config' / 'controller.yaml'))
+    probe = Probe(ros_context)
+    probe.publisher(JointState, 'wheel_references')
+    probe.publisher(JointState, 'wheel_states')
+    probe.collect(JointState, 'wheel_effort_commands')
+    probe.collect(DiagnosticArray, 'diagnostics')
+    assert probe.wait_for_subscribers(['wheel_references', 'wheel_states'])
+    assert probe.wait_for_publishers(['wheel_effort_commands'])
+    yield probe
+    probe.close()
+
+
+def _joint_state(t, velocity, names=WHEELS):
+    from node_helpers import stamp
+    from sensor_msgs.msg import JointState
+    msg = JointState()
+    msg.header.stamp = stamp(t)
+    msg.name = list(names)
+    msg.velocity = [float(v) for v in velocity]
+    return msg
+
+
+def _answer(probe, t, timeout=5.0):
+    from node_helpers import stamp_s
+    box = probe.received['wheel_effort_commands']
+    ok = probe.spin_until(lambda: any(stamp_s(m) == pytest.approx(t) for m in box), timeout)
+    return next((m for m in box if stamp_s(m) == pytest.approx(t)), None) if ok else None
+
+
+def _step(probe, t, ref, omega):
+    """Send the reference for the previous sample, then the sample at t; return the answer."""
+    probe.publisher(None, 'wheel_references').publish(_joint_state(t - 0.01, ref))
+    probe.spin(0.05)     # separate topics: let the reference arrive first
+    probe.publisher(None, 'wheel_states').publish(_joint_state(t, omega))
+    return _answer(probe, t)
+
+
+def test_answers_each_sample_with_its_stamp_and_eq17(controller, prototype):
+    from chugo_vehicle.core.pid import PidGains, WheelPid
+    gains = PidGains(kp=1.0, ki=10.0, kd=0.0, torque_max_nm=prototype.motor.torque_limit_nm)
+    core = WheelPid(7, gains)
+    ref = np.array([1.0, 0.0, -1.0, 1.0, 1.0, 0.0, -1.0])
+    for k in range(1, 6):
+        t = 10.0 + 0.01 * k
+        omega = 0.1 * k * ref
+        answer = _step(controller, t, ref, omega)
+        assert answer is not None, f'no answer for t = {t}'
+        assert list(answer.name) == WHEELS
+        expected = core.update(ref, omega, 0.01).torque_nm
+        np.testing.assert_allclose(answer.effort, expected, atol=1e-9)
+
+
+def test_common_saturation_keeps_direction(controller, prototype):
+    tau_max = prototype.motor.torque_limit_nm
+    ref = np.array([30.0, 0.0, -30.0, 20.0, 10.0, 5.0, -30.0])   # huge errors
+    answer = _step(controller, 20.01, ref, np.zeros(7))
+    effort = np.array(answer.effort)
+    assert np.max(np.abs(effort)) == pytest.approx(tau_max)        # τmax reached, never passed
+    c = tau_max / np.max(np.abs(1.0 * ref + 10.0 * ref * 0.01))
+    np.testing.assert_allclose(effort, c * (1.0 * ref + 10.0 * ref * 0.01), atol=1e-9)
+
+
+def test_missing_or_stale_reference_gives_zero_torque(controller):
+    from node_helpers import diagnostic_values
+    pub = controller.publisher(None, 'wheel_states')
+    pub.publish(_joint_state(30.0, np.ones(7)))          # no reference at all
+    answer = _answer(controller, 30.0)
+    assert answer is not None and np.all(np.array(answer.effort) == 0.0)
+    ref_pub = controller.publisher(None, 'wheel_references')
+    ref_pub.publish(_joint_state(30.5, np.ones(7)))
+    controller.spin(0.05)
+    pub.publish(_joint_state(31.0, np.zeros(7)))         # reference 0.5 s old > 0.05 s
+    answer = _answer(controller, 31.0)
+    assert answer is not None and np.all(np.array(answer.effort) == 0.0)
+    diags = controller.received['diagnostics']
+    assert controller.spin_until(lambda: int(diagnostic_values(
+        diags, 'traction_controller').get('reference_timeouts', 0)) >= 2, 5.0)
+    assert 'c' in diagnostic_values(diags, 'traction_controller')
+
+
+@pytest.mark.parametrize('bad', [
+    _joint_state(40.01, [math.nan] + [0.0] * 6),
+    _joint_state(40.01, [0.0] * 6, names=WHEELS[:6]),
+    _joint_state(40.01, [0.0] * 7, names=WHEELS[:6] + ['wheel_99']),
+    _joint_state(40.01, [1e9] * 7),
+])
+def test_garbage_wheel_states_are_not_answered(controller, bad):
+    from node_helpers import diagnostic_values
+    controller.publisher(None, 'wheel_references').publish(_joint_state(40.0, np.ones(7)))
+    controller.spin(0.02)
+    controller.publisher(None, 'wheel_states').publish(bad)
+    assert _answer(controller, 40.01, timeout=1.0) is None
+    good = _step(controller, 40.02, np.ones(7), np.zeros(7))
+    assert good is not None and np.all(np.isfinite(good.effort))
+    diags = controller.received['diagnostics']
+    assert controller.spin_until(lambda: int(diagnostic_values(
+        diags, 'traction_controller').get('dropped', 0)) >= 1, 5.0)
+
+
+def test_runtime_gains(controller, prototype):
+    limit = prototype.motor.torque_limit_nm
+    results = controller.set_parameters('traction_controller', {'torque_max_nm': limit + 1})
+    assert not results[0].successful                # above the motor limit
+    results = controller.set_parameters('traction_controller', {'kp': -1.0})
+    assert not results[0].successful
+    results = controller.set_parameters('traction_controller', {'kp': 2.0, 'ki': 0.0,
+                                                                'torque_max_nm': 1.0})
+    assert all(r.successful for r in results)
+    ref = np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0, -0.1])
+    answer = _step(controller, 50.01, ref, np.zeros(7))
+    np.testing.assert_allclose(answer.effort, 2.0 * ref, atol=1e-9)
+    answer = _step(controller, 50.02, 10 * ref, np.zeros(7))
+    assert max(abs(e) for e in answer.effort) == pytest.approx(1.0)
