@@ -1,0 +1,370 @@
+"""chugo run: run a scenario through the simulator and the four control nodes.
+
+Starts ``sensor_bridge``, ``body_estimator``, ``reference_generator``,
+``traction_controller`` (parameters from ``config/controller.yaml``), optionally
+``bag_recorder``, then ``vehicle_sim`` (``config/sim.yaml``), each as its own process in its
+own process group, all on one ROS domain of their own (``CHUGO_DOMAIN_ID`` if set) with DDS on
+loopback. Publishes the scenario's body twist on ``cmd_vel`` (Table I: 0.25 m/s forward),
+watches ``sim/scenario_status`` and stops every process when the scenario ends; prints one
+summary line. Ctrl-C (or SIGTERM) stops every process cleanly.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import yaml
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.paths import config_path
+from chugo_vehicle.ros_env import ros_environment
+
+CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
+                 'traction_controller')
+CONTROLLERS = ('proposed', 'fixed', 'oracle')
+CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
+
+
+class _Stop(Exception):
+    """Raised by the SIGTERM handler to unwind like Ctrl-C."""
+
+
+def add_parser(subparsers) -> None:
+    """Register ``chugo run``."""
+    parser = subparsers.add_parser('run', help='run a scenario through the full node graph')
+    parser.add_argument('scenario', help='flat, slope or step (config/scenarios.yaml)')
+    parser.add_argument('--controller', default='proposed', choices=CONTROLLERS,
+                        help='reference model of the reference_generator')
+    parser.add_argument('--record', metavar='DIR', help='record a bag into DIR')
+    parser.add_argument('--seed', type=int, default=0, help='sensor-noise seed')
+    parser.add_argument('--angle', type=float, metavar='DEG',
+                        help='slope angle (slope only; default 45)')
+    parser.add_argument('--height', type=float, metavar='M',
+                        help='step or slope height (default 0.09)')
+    parser.add_argument('--profile', help='physics profile of config/sim.yaml')
+    parser.add_argument('--realtime', action='store_true',
+                        help='hardware-like timing instead of lockstep')
+    parser.add_argument('--no-cmd-vel', action='store_true',
+                        help='do not publish cmd_vel (another process drives)')
+    parser.add_argument('--timeout', type=float, default=900.0, metavar='S',
+                        help='wall-time limit of the whole run [s]')
+    parser.add_argument('--summary-json', metavar='FILE', help='also write the summary here')
+    parser.add_argument('--verbose', action='store_true', help="show the nodes' output")
+    parser.set_defaults(func=run)
+
+
+def _domain_id() -> int:
+    text = os.environ.get('CHUGO_DOMAIN_ID')
+    if text:
+        try:
+            value = int(text)
+        except ValueError:
+            raise ChugoError(f'CHUGO_DOMAIN_ID must be an integer, got {text!r}') from None
+        if not 0 <= value <= 232:
+            raise ChugoError(f'CHUGO_DOMAIN_ID must be in 0..232, got {value}')
+        return value
+    # Away from the small ids people pick by hand; pid-salted so parallel runs differ.
+    return 110 + (os.getpid() + random.randrange(1000)) % 120
+
+
+def _validate(args, scenarios) -> None:
+    if args.scenario not in scenarios:
+        raise ChugoError(f'unknown scenario {args.scenario!r} (expected one of '
+                         f'{", ".join(sorted(scenarios))})')
+    if args.angle is not None:
+        if args.scenario != 'slope':
+            raise ChugoError('--angle applies to the slope scenario only')
+        if not 0.0 < args.angle < 89.0:
+            raise ChugoError(f'--angle must be in (0, 89) degrees, got {args.angle}')
+    if args.height is not None:
+        if args.scenario == 'flat':
+            raise ChugoError('--height applies to the slope and step scenarios only')
+        if not 0.0 < args.height <= 1.0:
+            raise ChugoError(f'--height must be in (0, 1] m, got {args.height}')
+    if args.seed < 0:
+        raise ChugoError(f'--seed must be >= 0, got {args.seed}')
+    if args.timeout <= 0.0:
+        raise ChugoError('--timeout must be > 0')
+
+
+def _scenarios() -> dict:
+    """Return scenario name → commanded twist (ẋ, ẏ, θ̇) from config/scenarios.yaml.
+
+    Read directly (not through the simulator package, which loads PyBullet): the simulator
+    node validates the file in full when it starts.
+    """
+    path = config_path('scenarios.yaml')
+    try:
+        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+        raw = document['scenarios']
+        out = {}
+        for name, scenario in raw.items():
+            cmd = (scenario or {}).get('command') or {}
+            out[str(name)] = tuple(float(cmd.get(k, d)) for k, d in
+                                   (('vx_mps', 0.25), ('vy_mps', 0.0), ('wz_radps', 0.0)))
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ChugoError(f'cannot read the scenarios in {path}: {exc}') from None
+    return out
+
+
+def _executable(name: str) -> str | None:
+    path = Path(sys.prefix) / 'bin' / name
+    return str(path) if path.exists() else None
+
+
+class Graph:
+    """The child processes of one run, each in its own process group."""
+
+    def __init__(self, env: dict, verbose: bool):
+        self.env = env
+        self.verbose = verbose
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs = {}
+
+    def start(self, name: str, argv: list[str]) -> None:
+        """Start one node executable."""
+        exe = _executable(name)
+        if exe is None:
+            raise ChugoError(f'{name} is not installed in {sys.prefix}')
+        # A file, not a pipe: a chatty node must never block on a full pipe.
+        log = None if self.verbose else tempfile.TemporaryFile(mode='w+')
+        self._logs[name] = log
+        self.procs[name] = subprocess.Popen([exe, *argv], env=self.env, stdout=log,
+                                            stderr=subprocess.STDOUT if log else None,
+                                            stdin=subprocess.DEVNULL, text=True,
+                                            start_new_session=True)
+
+    def exited(self) -> dict:
+        """Return name → returncode of every child that has exited."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def stop(self, timeout_s: float = 8.0) -> dict:
+        """SIGINT every group, wait, SIGKILL what is left; return name → output tail."""
+        for proc in self.procs.values():
+            self._signal(proc, signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        tails = {}
+        for name, proc in self.procs.items():
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self._signal(proc, signal.SIGKILL)
+                proc.wait()
+            # The group may still hold grandchildren: make sure none outlive the run.
+            self._signal(proc, signal.SIGKILL)
+            log = self._logs.get(name)
+            if log is not None:
+                log.seek(0)
+                tails[name] = log.read().strip().splitlines()[-3:]
+                log.close()
+        return tails
+
+    @staticmethod
+    def _signal(proc, sig) -> None:
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def _node_args(params_file: Path, *overrides: str) -> list[str]:
+    argv = ['--ros-args', '--params-file', str(params_file)]
+    for item in overrides:
+        argv += ['-p', item]
+    return argv
+
+
+def _sim_args(args) -> list[str]:
+    overrides = [f'scenario:={args.scenario}', f'seed:={args.seed}',
+                 f'mode:={"realtime" if args.realtime else "lockstep"}', 'exit_on_end:=true']
+    if args.profile:
+        overrides.append(f'profile:={args.profile}')
+    if args.height is not None:
+        key = 'slope_height_m' if args.scenario == 'slope' else 'step_height_m'
+        overrides.append(f'{key}:={args.height!r}')
+    if args.angle is not None:
+        overrides.append(f'slope_angle_deg:={args.angle!r}')
+    # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node
+    # reads that file itself, so only overrides go on its command line.
+    argv = ['--ros-args']
+    for item in overrides:
+        argv += ['-p', item]
+    return argv
+
+
+class _Watcher:
+    """The run's own rclpy node: cmd_vel publisher and scenario-status listener."""
+
+    def __init__(self, domain_id: int, command, publish_cmd: bool):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import Twist
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('chugo_run', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.status = None
+        self.values = {}
+        self.node.create_subscription(DiagnosticStatus, 'sim/scenario_status',
+                                      self._on_status, qos)
+        self._cmd_pub = self.node.create_publisher(Twist, 'cmd_vel', qos)
+        self._twist = Twist()
+        self._twist.linear.x, self._twist.linear.y, self._twist.angular.z = \
+            (float(v) for v in command)
+        self._publish_cmd = publish_cmd
+        self._last_cmd = 0.0
+
+    def _on_status(self, msg) -> None:
+        self.status = msg.message
+        self.values = {kv.key: kv.value for kv in msg.values}
+
+    def subscribers(self, topic: str) -> int:
+        """Return how many subscriptions ``topic`` has in the graph."""
+        return self.node.count_subscribers(topic)
+
+    def spin(self, seconds: float) -> None:
+        """Process callbacks for ``seconds``, publishing cmd_vel at its rate."""
+        end = time.monotonic() + seconds
+        while True:
+            now = time.monotonic()
+            if self._publish_cmd and now - self._last_cmd >= CMD_VEL_PERIOD_S:
+                self._cmd_pub.publish(self._twist)
+                self._last_cmd = now
+            if now >= end:
+                return
+            self.executor.spin_once(timeout_sec=min(0.01, end - now))
+
+    def close(self) -> None:
+        """Publish a zero twist and shut the context down."""
+        try:
+            from geometry_msgs.msg import Twist
+            if self._publish_cmd:
+                self._cmd_pub.publish(Twist())
+            self.executor.shutdown(timeout_sec=0.5)
+            self.node.destroy_node()
+        finally:
+            import rclpy
+            rclpy.try_shutdown(context=self.context)
+
+
+def _outcome(status: str | None) -> tuple[str, str]:
+    if not status:
+        return 'error', 'no scenario status received'
+    head, _, reason = status.partition(':')
+    return head.strip(), reason.strip()
+
+
+def run(args) -> int:
+    """Run one scenario; return 0 once it has ended (whatever the outcome)."""
+    scenarios = _scenarios()
+    _validate(args, scenarios)
+    command = scenarios[args.scenario]
+    domain = _domain_id()
+    env = ros_environment(domain)
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
+                                           'AMENT_PREFIX_PATH')})
+    controller_yaml = config_path('controller.yaml')
+    graph = Graph(env, args.verbose)
+    watcher = None
+    start = time.monotonic()
+    previous_term = signal.signal(signal.SIGTERM, _raise_stop)
+    summary = {'scenario': args.scenario, 'controller': args.controller, 'seed': args.seed,
+               'domain_id': domain, 'profile': args.profile}
+    code = 0
+    try:
+        watcher = _Watcher(domain, command, not args.no_cmd_vel)
+        for name in CONTROL_NODES:
+            overrides = ['use_sim_time:=true']
+            if name == 'reference_generator':
+                overrides.append(f'model:={args.controller}')
+            graph.start(name, _node_args(controller_yaml, *overrides))
+        if args.record:
+            if _executable('bag_recorder') is None:
+                print('chugo run: warning: bag_recorder is not installed; not recording',
+                      file=sys.stderr)
+            else:
+                graph.start('bag_recorder', ['--ros-args', '-p', f'output:={args.record}',
+                                             '-p', 'use_sim_time:=true'])
+        # The simulator publishes its first sample at start-up: bring the graph up first.
+        _wait(lambda: watcher.subscribers('wheel_states') >= 2
+              and watcher.subscribers('analog_inputs') >= 1
+              and watcher.subscribers('body_configuration') >= 1
+              and watcher.subscribers('wheel_references') >= 1, watcher, graph, 30.0,
+              'the control nodes did not come up')
+        watcher.spin(0.5)
+        graph.start('vehicle_sim', _sim_args(args))
+        while True:
+            watcher.spin(0.1)
+            outcome, _ = _outcome(watcher.status)
+            if watcher.status is not None and outcome != 'running':
+                break
+            dead = graph.exited()
+            if dead:
+                if 'vehicle_sim' in dead and watcher.status and outcome != 'running':
+                    break
+                raise ChugoError(f'process(es) exited early: {dead}')
+            if time.monotonic() - start > args.timeout:
+                raise ChugoError(f'no scenario end within --timeout {args.timeout:g} s')
+        outcome, reason = _outcome(watcher.status)
+        summary.update(outcome=outcome, reason=reason, status=watcher.status,
+                       **{k: watcher.values.get(k) for k in
+                          ('t_s', 'progress_m', 'missed_cycles', 'rejected_commands',
+                           'profile', 'wheel_mu', 'steps')})
+        if summary.get('profile') is None:
+            summary['profile'] = args.profile
+    except (KeyboardInterrupt, _Stop):
+        summary.update(outcome='interrupted', reason='interrupted')
+        code = 130
+    except ChugoError as exc:
+        summary.update(outcome='error', reason=str(exc))
+        code = 1
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        tails = graph.stop()
+        if watcher is not None:
+            watcher.close()
+        signal.signal(signal.SIGTERM, previous_term)
+    summary['wall_s'] = round(time.monotonic() - start, 3)
+    if args.record:
+        summary['bag'] = str(args.record)
+    if args.summary_json:
+        Path(args.summary_json).write_text(json.dumps(summary, indent=2) + '\n')
+    if code == 1:
+        detail = '; '.join(f'{n}: {t[-1]}' for n, t in tails.items() if t)
+        print(f'chugo run: error: {summary["reason"]}' + (f' ({detail})' if detail else ''),
+              file=sys.stderr)
+        return 1
+    if code == 130:
+        print('chugo run: interrupted; every process stopped', file=sys.stderr)
+        return 130
+    print(f'chugo run {args.scenario} --controller {args.controller}: {summary["outcome"]}'
+          + (f' ({summary["reason"]})' if summary['reason'] else '')
+          + f' at t = {summary.get("t_s")} s sim, progress {summary.get("progress_m")} m, '
+          f'missed cycles {summary.get("missed_cycles")}, wall {summary["wall_s"]:.1f} s')
+    return 0
+
+
+def _raise_stop(signum, frame):
+    raise _Stop()
+
+
+def _wait(predicate, watcher, graph, timeout_s, why) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if graph.exited():
+            raise ChugoError(f'{why}: exited {graph.exited()}')
+        if time.monotonic() > deadline:
+            raise ChugoError(why)
+        watcher.spin(0.1)
