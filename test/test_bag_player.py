@@ -144,3 +144,48 @@ def test_damaged_bag_is_played_up_to_the_damage(bag, tmp_path, node_process, pro
     data = [d for d, _ in received]
     assert 0 < len(data) < COUNT
     assert data == states[:len(data)]
+
+
+def test_lockstep_waits_for_each_answer(tmp_path, node_process, probe_node):
+    """Lockstep: each recorded answer is a sync point; the next sample waits for the live one."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    directory = tmp_path / 'lockstep'
+    with BagWriter(directory) as writer:
+        writer.add_topic('/wheel_states', 'sensor_msgs/msg/JointState', [QosProfile()])
+        writer.add_topic('/wheel_effort_commands', 'sensor_msgs/msg/JointState',
+                         [QosProfile()])
+        for i in range(20):
+            t = START_NS + i * PERIOD_NS
+            state = JointState(name=['wheel_1'], position=[float(i)])
+            state.header.stamp.sec, state.header.stamp.nanosec = divmod(t, 10**9)
+            answer = JointState(name=['wheel_1'], effort=[2.0 * i], header=state.header)
+            writer.write('/wheel_states', _pad4(serialize_message(state)), t)
+            writer.write('/wheel_effort_commands', _pad4(serialize_message(answer)), t + 1000)
+    node, spin = probe_node
+    answers = node.create_publisher(JointState, 'wheel_effort_commands', 10)
+    pending, arrivals = [], []
+
+    def on_state(data, info):
+        pending.append((deserialize_message(data, JointState), time.monotonic() + 0.04))
+        arrivals.append(time.monotonic())
+
+    node.create_subscription(JointState, 'wheel_states', on_state, 10, raw=True)
+
+    def answer_due():
+        while pending and pending[0][1] <= time.monotonic():
+            state = pending.pop(0)[0]
+            answers.publish(JointState(name=state.name, effort=[2.0 * state.position[0]],
+                                       header=state.header))
+        spin()
+
+    player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
+                          '-p', 'delay_s:=1.0', '-p', 'topics:=[wheel_states]',
+                          '-p', 'lockstep_topic:=wheel_effort_commands')
+    assert wait_for(lambda: player.proc.poll() is not None, timeout=30, spin=answer_due)
+    code, _, err = player.stop()
+    assert code == 0, err
+    assert len(arrivals) == 20
+    # Timed replay would take 0.38 s; each answer comes 40 ms after its sample.
+    assert min(b - a for a, b in zip(arrivals, arrivals[1:])) >= 0.035
+    assert 'lockstep: 20 answers' in err and '0 missed' in err

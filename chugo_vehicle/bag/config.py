@@ -67,11 +67,14 @@ class PlayerConfig:
     delay_s: float
     tick_s: float
     exit_when_done: bool
+    lockstep_topic: str = ''
+    lockstep_timeout_s: float = 2.0
 
 
 def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, topics,
                     publish_clock: bool, clock_rate_hz: float, delay_s: float, tick_s: float,
-                    exit_when_done: bool) -> PlayerConfig:
+                    exit_when_done: bool, lockstep_topic: str = '',
+                    lockstep_timeout_s: float = 2.0) -> PlayerConfig:
     """Return the player settings, or raise ChugoError naming the bad parameter."""
     if not (bag or '').strip():
         raise ChugoError('parameter bag (a bag directory or .mcap file) is required')
@@ -81,4 +84,6 @@ def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, to
         topics=tuple(t for t in (topics or []) if t), publish_clock=bool(publish_clock),
         clock_rate_hz=_in_range('clock_rate_hz', clock_rate_hz, 1.0, 1000.0),
         delay_s=_in_range('delay_s', delay_s, 0.0, 60.0),
-        tick_s=_in_range('tick_s', tick_s, 0.0005, 0.1), exit_when_done=bool(exit_when_done))
+        tick_s=_in_range('tick_s', tick_s, 0.0005, 0.1), exit_when_done=bool(exit_when_done),
+        lockstep_topic=(lockstep_topic or '').strip(),
+        lockstep_timeout_s=_in_range('lockstep_timeout_s', lockstep_timeout_s, 0.01, 60.0))

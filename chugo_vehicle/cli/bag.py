@@ -37,6 +37,11 @@ def add_parser(subparsers) -> None:
                       help='clock publishing rate (default 100 Hz)')
     play.add_argument('--delay', type=float, default=0.5, metavar='S',
                       help='wait S seconds before playing (discovery)')
+    play.add_argument('--lockstep', default='', metavar='TOPIC',
+                      help='lockstep replay: pause at each recorded TOPIC message until the '
+                           'live graph answers it (same header stamp); TOPIC is not replayed')
+    play.add_argument('--lockstep-timeout', type=float, default=2.0, metavar='S',
+                      help='lockstep: wait at most S seconds per answer (default 2)')
     play.set_defaults(func=run_play)
 
     record = commands.add_parser('record', help='record topics into a new bag directory')
@@ -92,6 +97,10 @@ def run_play(args) -> int:
                 '-p', f'delay_s:={_finite("--delay", args.delay)!r}']
     if args.topics:
         ros_args += ['-p', f'topics:={_string_array(args.topics)}']
+    if args.lockstep:
+        ros_args += ['-p', f'lockstep_topic:={_string_array([args.lockstep])[1:-1]}',
+                     '-p', f'lockstep_timeout_s:='
+                           f'{_finite("--lockstep-timeout", args.lockstep_timeout)!r}']
     for rule in args.remap:
         if ':=' not in rule:
             raise ChugoError(f'remap rule {rule!r} must look like FROM:=TO')

@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from chugo_vehicle.bag.cdr import header_stamp_ns
 from chugo_vehicle.bag.config import validate_player
 from chugo_vehicle.bag.definitions import import_message_class
 from chugo_vehicle.bag.playback import Playback
@@ -55,6 +56,7 @@ class BagPlayer(Node):
             self.get_logger().warning(problem)
         self._known_problems = len(self.reader.problems)
         selected = self._select_topics()
+        self.lockstep_topic = self._lockstep_topic(selected)
         self._publishers_by_topic = {}
         for name in selected:
             topic = self.reader.topics[name]
@@ -75,7 +77,10 @@ class BagPlayer(Node):
         self._begin_ns = time.monotonic_ns() + int(self.config.delay_s * 1e9)
         self._done_ns = None
         self.published = 0
-        self.create_timer(self.config.tick_s, self.tick)
+        if self.lockstep_topic is not None:
+            self._setup_lockstep(wanted)
+        self.create_timer(self.config.tick_s,
+                          self.tick if self.lockstep_topic is None else self.tick_lockstep)
         self.get_logger().info(
             f'playing {self.reader.path} ({self.reader.message_count} messages, '
             f'{len(selected)} topics) at rate {self.config.rate}'
@@ -96,6 +101,11 @@ class BagPlayer(Node):
         p('delay_s', 0.5, _descriptor('wait before playing, for discovery [s]', (0.0, 60.0)))
         p('tick_s', 0.002, _descriptor('scheduling period [s]', (0.0005, 0.1)))
         p('exit_when_done', True, _descriptor('exit after the last message (unless looping)'))
+        p('lockstep_topic', '', _descriptor('lockstep replay: at each recorded message of this '
+                                            'topic wait for the live one with the same '
+                                            'header stamp (not replayed); empty = timed'))
+        p('lockstep_timeout_s', 2.0, _descriptor('lockstep: wall time to wait for an answer [s]',
+                                                 (0.01, 60.0)))
         value = self.get_parameter
         try:
             topics = list(value('topics').value or [])
@@ -106,7 +116,9 @@ class BagPlayer(Node):
             start_offset_s=value('start_offset_s').value, topics=topics,
             publish_clock=value('publish_clock').value,
             clock_rate_hz=value('clock_rate_hz').value, delay_s=value('delay_s').value,
-            tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value)
+            tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value,
+            lockstep_topic=value('lockstep_topic').value,
+            lockstep_timeout_s=value('lockstep_timeout_s').value)
 
     def _select_topics(self) -> list[str]:
         recorded = set(self.reader.topics)
@@ -129,15 +141,98 @@ class BagPlayer(Node):
                 raise ChugoError(f'topic {name} has no message type in the bag')
         return selected
 
+    def _lockstep_topic(self, selected: list) -> str | None:
+        if not self.config.lockstep_topic:
+            return None
+        topic = resolve_topic(self.config.lockstep_topic, '/')
+        if topic not in self.reader.topics:
+            raise ChugoError(f'lockstep topic {topic} is not in the bag')
+        if topic in selected:
+            selected.remove(topic)  # it is the graph's answer, never replayed
+        return topic
+
+    def _setup_lockstep(self, wanted: list):
+        topic = self.reader.topics[self.lockstep_topic]
+        self._answers = {}  # live answers by header stamp [ns] -> bytes
+        self.create_subscription(import_message_class(topic.type_name), self.lockstep_topic,
+                                 self._on_answer, to_rclpy(playback_profile(
+                                     topic.offered_qos_profiles)), raw=True)
+        self._cursor = iter(self.reader.messages(wanted + [self.lockstep_topic]))
+        self._waiting = None  # (stamp [ns], wall deadline [ns], recorded bytes)
+        self.lockstep = {'answered': 0, 'identical': 0, 'missed': 0}
+        self._last_clock_ns = None
+
+    def _on_answer(self, data: bytes):
+        try:
+            stamp = header_stamp_ns(data)
+        except ChugoError as exc:
+            self.get_logger().warning(f'lockstep answer without header: {exc}',
+                                      throttle_duration_sec=5.0)
+            return
+        self._answers[stamp] = data
+        if len(self._answers) > 10000:
+            self._answers.pop(next(iter(self._answers)))
+
+    def tick_lockstep(self):
+        """Publish in bag order, pausing at each recorded answer until the live one arrives."""
+        now = time.monotonic_ns()
+        if now < self._begin_ns or self._linger(now):
+            return
+        for _ in range(1000):  # bounded, so the answer subscription gets its turn
+            if self._waiting is not None:
+                stamp, deadline, recorded = self._waiting
+                live = self._answers.pop(stamp, None)
+                if live is not None:
+                    self.lockstep['answered'] += 1
+                    self.lockstep['identical'] += int(live == recorded)
+                elif now > deadline:
+                    self.lockstep['missed'] += 1
+                    self.get_logger().warning(f'lockstep: no answer on {self.lockstep_topic} '
+                                              f'for stamp {stamp / 1e9:.6f} s',
+                                              throttle_duration_sec=2.0)
+                else:
+                    return
+                self._waiting = None
+            message = next(self._cursor, None)
+            if message is None:
+                self._report_problems()
+                self.get_logger().info(
+                    f"lockstep: {self.lockstep['answered']} answers "
+                    f"({self.lockstep['identical']} byte-identical to the recording), "
+                    f"{self.lockstep['missed']} missed")
+                self._done_ns = now
+                return
+            if message.topic == self.lockstep_topic:
+                try:
+                    stamp = header_stamp_ns(message.data)
+                except ChugoError:
+                    continue
+                self._waiting = (stamp, now + int(self.config.lockstep_timeout_s * 1e9),
+                                 message.data)
+                continue
+            if self.clock_publisher is not None and message.log_time_ns != self._last_clock_ns:
+                self.clock_publisher.publish(Clock(clock=_stamp(message.log_time_ns)))
+                self._last_clock_ns = message.log_time_ns
+            self._publishers_by_topic[message.topic].publish(message.data)
+            self.published += 1
+
+    def _linger(self, now: int) -> bool:
+        if self._done_ns is None:
+            return False
+        if now - self._done_ns >= LINGER_S * 1e9 and self.config.exit_when_done:
+            self.get_logger().info(f'done: published {self.published} messages')
+            rclpy.try_shutdown(context=self.context)
+        return True
+
+    def _report_problems(self):
+        for problem in self.reader.problems[self._known_problems:]:
+            self.get_logger().warning(f'{problem}; playback continues with what was read')
+        self._known_problems = len(self.reader.problems)
+
     def tick(self):
         """Publish every message that is due, and the clock."""
         now = time.monotonic_ns()
-        if now < self._begin_ns:
-            return
-        if self._done_ns is not None:
-            if now - self._done_ns >= LINGER_S * 1e9 and self.config.exit_when_done:
-                self.get_logger().info(f'done: published {self.published} messages')
-                rclpy.try_shutdown(context=self.context)
+        if now < self._begin_ns or self._linger(now):
             return
         for message in self.playback.due(now):
             self._publishers_by_topic[message.topic].publish(message.data)
@@ -146,9 +241,7 @@ class BagPlayer(Node):
             bag_ns = self.playback.bag_time(now)
             self.clock_publisher.publish(Clock(clock=_stamp(bag_ns)))
             self._next_clock_ns = now + int(1e9 / self.config.clock_rate_hz)
-        for problem in self.reader.problems[self._known_problems:]:
-            self.get_logger().warning(f'{problem}; playback continues with what was read')
-        self._known_problems = len(self.reader.problems)
+        self._report_problems()
         if self.playback.finished:
             self._done_ns = now
 
