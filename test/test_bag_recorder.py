@@ -117,6 +117,24 @@ def test_records_every_type_byte_identical_with_offered_qos(tmp_path, node_proce
     assert tilt_qos.reliability == 'best_effort'
     assert meta['/robot_description'].offered_qos_profiles[0].durability == 'transient_local'
     assert meta['/cmd_vel'].type_name == 'geometry_msgs/msg/Twist'
+    _decode_with_independent_readers(output, reader.message_count)
+
+
+def _decode_with_independent_readers(output, count):
+    """Decode every message with rosbags (directory) and mcap_ros2 (the .mcap)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    with AnyReader([output]) as reader:
+        decoded = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
+    assert len(decoded) == count
+    (mcap_file,) = output.glob('*.mcap')
+    with open(mcap_file, 'rb') as stream:
+        messages = list(make_reader(stream, decoder_factories=[DecoderFactory()])
+                        .iter_decoded_messages())
+    assert len(messages) == count
+    odom = next(m.decoded_message for m in messages if m.channel.topic == '/odom')
+    assert odom.child_frame_id == 'base_link'
 
 
 def test_sigkill_leaves_a_readable_bag_up_to_one_second_before(tmp_path, node_process,
@@ -149,7 +167,10 @@ def test_sigkill_leaves_a_readable_bag_up_to_one_second_before(tmp_path, node_pr
     assert messages, 'nothing recovered'
     assert killed_at - messages[-1].log_time_ns <= 1_000_000_000
     positions = [deserialize_message(m.data, JointState).position[0] for m in messages]
-    assert positions == [float(i) for i in range(len(positions))]  # no gaps, in order
+    # No gaps, in order (the first few may precede the match on the recorder's side).
+    first = int(positions[0])
+    assert first < 20
+    assert positions == [float(i) for i in range(first, first + len(positions))]
     info = _cli('bag', 'info', str(output))
     assert info.returncode != 0
     assert 'not closed cleanly' in info.stdout + info.stderr

@@ -158,3 +158,13 @@ def subscription_profile(offered: list[QosProfile]) -> QosProfile:
     return QosProfile(history='keep_last', depth=1000,
                       reliability='reliable' if reliable else 'best_effort',
                       durability='transient_local' if latched else 'volatile')
+
+
+def compatible(requested: QosProfile, offered: list[QosProfile]) -> bool:
+    """Return whether a subscription with ``requested`` matches every offering publisher."""
+    for profile in offered:
+        if requested.reliability == 'reliable' and profile.reliability == 'best_effort':
+            return False
+        if requested.durability == 'transient_local' and profile.durability == 'volatile':
+            return False
+    return True

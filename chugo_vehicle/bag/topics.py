@@ -1,27 +1,50 @@
 """The topics a recording holds by default (every topic of docs/interfaces.md) and selection."""
 from __future__ import annotations
 
+from chugo_vehicle.bag.qos import QosProfile
 from chugo_vehicle.core.errors import ChugoError
 
-# Relative names, resolved in the recorder's namespace.
-DEFAULT_TOPICS = (
-    'cmd_vel',
-    'analog_inputs',
-    'passive_joint_states',
-    'body_tilt',
-    'wheel_states',
-    'body_configuration',
-    'odom',
-    'wheel_references',
-    'wheel_effort_commands',
-    'diagnostics',
-    'clock',
-    'robot_description',
-    'sim/odom',
-    'sim/body_configuration',
-    'sim/wheel_ground_truth',
-    'sim/scenario_status',
-)
+_JOINTS = 'sensor_msgs/msg/JointState'
+_ODOM = 'nav_msgs/msg/Odometry'
+# Relative names (resolved in the recorder's namespace) and their contract types, so the
+# recorder can subscribe before the publishers exist and miss nothing of a fast run.
+CONTRACT_TYPES = {
+    'cmd_vel': 'geometry_msgs/msg/Twist',
+    'analog_inputs': _JOINTS,
+    'passive_joint_states': _JOINTS,
+    'body_tilt': 'geometry_msgs/msg/Vector3Stamped',
+    'wheel_states': _JOINTS,
+    'body_configuration': _JOINTS,
+    'odom': _ODOM,
+    'wheel_references': _JOINTS,
+    'wheel_effort_commands': _JOINTS,
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    'clock': 'rosgraph_msgs/msg/Clock',
+    'robot_description': 'std_msgs/msg/String',
+    'sim/odom': _ODOM,
+    'sim/body_configuration': _JOINTS,
+    'sim/wheel_ground_truth': _JOINTS,
+    'sim/scenario_status': 'diagnostic_msgs/msg/DiagnosticStatus',
+}
+DEFAULT_TOPICS = tuple(CONTRACT_TYPES)
+# The contract's QoS (docs/interfaces.md): reliable everywhere, the description latched.
+CONTRACT_QOS = {'robot_description': QosProfile(depth=1, durability='transient_local')}
+
+
+def contract_type(topic: str, namespace: str = '/') -> str | None:
+    """Return the contract type of a fully qualified topic in ``namespace``, if it has one."""
+    for name, type_name in CONTRACT_TYPES.items():
+        if resolve_topic(name, namespace) == topic:
+            return type_name
+    return None
+
+
+def contract_qos(topic: str, namespace: str = '/') -> QosProfile:
+    """Return the QoS the contract gives a fully qualified topic (reliable depth 1000 else)."""
+    for name, qos in CONTRACT_QOS.items():
+        if resolve_topic(name, namespace) == topic:
+            return qos
+    return QosProfile(depth=1000)
 
 
 def resolve_topic(name: str, namespace: str = '/') -> str:

@@ -1,8 +1,11 @@
 """bag_recorder: record topics as received (serialized CDR) into a rosbag2-compatible MCAP bag.
 
-Topics are discovered from the graph and re-checked every ``discovery_period_s`` so late
-publishers are caught; each subscription requests the QoS that matches every offering
-publisher (as rosbag2 does) and the offered profiles are written to the bag. SIGINT/SIGTERM
+The contract's topics (docs/interfaces.md) are subscribed at start with their contract type
+and QoS, so a fast lockstep run is recorded from its first sample. Other topics are
+discovered from the graph, re-checked every ``discovery_period_s`` so late publishers are
+caught; when publishers offer another type or an incompatible QoS the subscription is
+re-created to match every offering publisher (as rosbag2 does). The offered profiles are
+written to the bag. SIGINT/SIGTERM
 finalize the MCAP summary and ``metadata.yaml``; chunks are flushed at least every
 ``flush_period_s`` so a SIGKILL loses at most that much.
 """
@@ -17,9 +20,9 @@ from rclpy.parameter import Parameter
 
 from chugo_vehicle.bag.config import validate_recorder
 from chugo_vehicle.bag.definitions import import_message_class, normalize_type_name
-from chugo_vehicle.bag.qos import subscription_profile
+from chugo_vehicle.bag.qos import compatible, QosProfile, subscription_profile
 from chugo_vehicle.bag.ros_adapter import from_rclpy, to_rclpy
-from chugo_vehicle.bag.topics import select_topics
+from chugo_vehicle.bag.topics import contract_qos, contract_type, select_topics
 from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.nodes._main import run_node
@@ -52,6 +55,7 @@ class BagRecorder(Node):
         self._recording = {}
         self._skipped = set()
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.subscribe_contract_topics()
         self.create_timer(self.config.discovery_period_s, self.discover)
         self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due)
         what = 'every topic' if self.config.all_topics else ', '.join(self.wanted)
@@ -83,23 +87,44 @@ class BagRecorder(Node):
             compression=value('compression').value,
             chunk_size_bytes=value('chunk_size_bytes').value)
 
+    def subscribe_contract_topics(self):
+        """Subscribe now to the wanted topics whose type the contract fixes (publishers or not)."""
+        for topic in self.wanted:
+            type_name = contract_type(topic, self.get_namespace())
+            if type_name is not None:
+                try:
+                    self._subscribe(topic, type_name, contract_qos(topic, self.get_namespace()))
+                except ChugoError as exc:
+                    self._skip(topic, str(exc))
+
     def discover(self):
-        """Subscribe to wanted topics that now have a publisher and a single known type."""
+        """Subscribe to wanted topics with publishers; adapt type or QoS where they differ."""
         if self.writer.closed:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recording or topic in self._skipped:
+            if topic in self._skipped:
                 continue
             if not self.config.all_topics and topic not in self.wanted:
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
-                continue  # wait for a publisher, so its QoS is known
+                continue  # wait for a publisher, so its QoS and type are known
+            offered = [from_rclpy(info.qos_profile) for info in publishers]
+            current = self._recording.get(topic)
+            if current is not None:
+                _, type_name, qos = current
+                if self.writer.has_topic(topic):
+                    if not compatible(qos, offered):
+                        self._subscribe(topic, type_name, subscription_profile(offered))
+                    continue
+                if normalize_type_name(type_name) in {normalize_type_name(t) for t in types} \
+                        and compatible(qos, offered):
+                    continue
             if len(types) != 1:
                 self._skip(topic, f'has several types {types}')
                 continue
             try:
-                self._subscribe(topic, types[0], publishers)
+                self._subscribe(topic, types[0], subscription_profile(offered))
             except ChugoError as exc:
                 self._skip(topic, str(exc))
 
@@ -107,20 +132,22 @@ class BagRecorder(Node):
         self._skipped.add(topic)
         self.get_logger().warning(f'not recording {topic}: {why}')
 
-    def _subscribe(self, topic: str, type_name: str, publishers):
+    def _subscribe(self, topic: str, type_name: str, qos: QosProfile):
         msg_class = import_message_class(type_name)
-        offered = [from_rclpy(info.qos_profile) for info in publishers]
-        self.writer.add_topic(topic, normalize_type_name(type_name), offered)
-        qos = to_rclpy(subscription_profile(offered))
+        old = self._recording.pop(topic, None)
+        if old is not None:
+            self.destroy_subscription(old[0])
 
-        def on_message(data, info, topic=topic):
-            self.record(topic, data, info)
+        def on_message(data, info, topic=topic, type_name=normalize_type_name(type_name)):
+            self.record(topic, type_name, data, info)
 
-        self._recording[topic] = self.create_subscription(
-            msg_class, topic, on_message, qos, raw=True)
-        self.get_logger().info(f'subscribed to {topic} [{type_name}]')
+        subscription = self.create_subscription(msg_class, topic, on_message, to_rclpy(qos),
+                                                raw=True)
+        self._recording[topic] = (subscription, type_name, qos)
+        self.get_logger().info(f'subscribed to {topic} [{type_name}, {qos.reliability}, '
+                               f'{qos.durability}]')
 
-    def record(self, topic: str, data: bytes, info: dict):
+    def record(self, topic: str, type_name: str, data: bytes, info: dict):
         """Write one received message (log time = receive time, publish time = send time)."""
         if self.writer.closed:
             return
@@ -130,6 +157,10 @@ class BagRecorder(Node):
             log_time = int(info.get('received_timestamp') or self.get_clock().now().nanoseconds)
         publish_time = int(info.get('source_timestamp') or log_time)
         try:
+            if not self.writer.has_topic(topic):  # channels are created on the first message
+                offered = [from_rclpy(p.qos_profile)
+                           for p in self.get_publishers_info_by_topic(topic)]
+                self.writer.add_topic(topic, type_name, offered)
             self.writer.write(topic, data, log_time, publish_time)
         except ChugoError as exc:
             self.failure = exc
