@@ -22,13 +22,12 @@ simulator:
     physics_rate_hz: 300.0
     control_rate_hz: 100.0
     solver_iterations: 50
-    wheel_model: sphere             # sphere (x wheels) + thin cylinders (lateral) | cylinder
+    wheel_model: rounded            # rounded | sphere | cylinder (docs/vehicle_model.md)
     wheel_mu: 0.4                   # Table I static friction (Bullet: wheel_mu * ground_mu)
     ground_mu: 1.0
     body_mu: 0.5                    # chassis boxes against terrain
-    contact_stiffness_n_per_m: 30000.0    # soft contacts: 3-in-a-row loads determinate, and
-                                        # tolerant of the thin lateral wheels' rim corners
-    contact_damping_n_s_per_m: 600.0    # ~ 2 sqrt(k m), m ~ 3 kg per wheel
+    contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
+    contact_damping_n_s_per_m: 1100.0     # ~ 2 sqrt(k m), m ~ 3 kg per wheel
     gravity_mps2: 9.81
     settle_s: 0.3                   # physics time to settle at the start pose before t = 0
   profiles:
@@ -37,7 +36,7 @@ simulator:
       wheel_mu: 0.4
     climbing:
       description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
-      wheel_mu: 2.5
+      wheel_mu: 0.8
   sensors:
     # I/O card, nominal transfer (sensor_bridge inverts exactly this; change it only together):
     # pot_joint_1 = 2.5 + 2.0 theta_a, pot_joint_2 = 2.5 + 2.0 roll_joint_2,

@@ -130,7 +130,7 @@ class SimConfig:
     physics_rate_hz: float = 300.0
     control_rate_hz: float = 100.0
     solver_iterations: int = 50
-    wheel_model: str = 'sphere'
+    wheel_model: str = 'rounded'
     wheel_mu: float = 0.4
     ground_mu: float = 1.0
     body_mu: float = 0.5
@@ -153,6 +153,7 @@ class SimConfig:
 
 
 _PHYSICS_KEYS = {'physics_rate_hz', 'control_rate_hz', 'solver_iterations', 'wheel_model',
+
                  'wheel_mu', 'ground_mu', 'body_mu', 'contact_stiffness_n_per_m',
                  'contact_damping_n_s_per_m', 'gravity_mps2', 'settle_s'}
 

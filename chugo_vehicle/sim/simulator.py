@@ -205,6 +205,11 @@ class VehicleSimulator:
                              rollingFriction=0.0, spinningFriction=0.0,
                              contactStiffness=cfg.contact_stiffness_n_per_m,
                              contactDamping=cfg.contact_damping_n_s_per_m)
+        for j in range(p.getNumJoints(body)):
+            if p.getJointInfo(body, j)[12].decode().endswith('_guard'):
+                p.changeDynamics(body, j, lateralFriction=0.0,
+                                 contactStiffness=cfg.contact_stiffness_n_per_m,
+                                 contactDamping=cfg.contact_damping_n_s_per_m)
         # The base's reported pose is its centre-of-mass frame; keep the offset to base_link.
         self._base_inertial = np.array(p.getDynamicsInfo(body, -1)[3])
         yaw = self.scenario.start_yaw_rad

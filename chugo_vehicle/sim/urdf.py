@@ -23,11 +23,18 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.vehicle import ChassisBox, VehicleDescription
 
 #: Collision shapes of the wheels: ``sphere`` (x-driving wheels spheres, lateral wheels thin
-#: cylinders, which otherwise stick out along x and wedge against a step) or ``cylinder``.
-WHEEL_MODELS = ('sphere', 'cylinder')
+#: cylinders, which otherwise stick out along x and wedge against a step), ``cylinder`` (all
+#: cylinders), or ``rounded`` (x-driving wheels spheres; each lateral wheel a ring of
+#: ``LATERAL_ROLLERS`` spheres of the roller radius — its rounded barrel rollers — plus a
+#: frictionless face guard).
+WHEEL_MODELS = ('sphere', 'cylinder', 'rounded')
+LATERAL_ROLLERS = 12           # Chugo's special wheel has 12 free rollers (section 2.1)
 
 PITCH_LINK_MASS_KG = 0.05      # the small yoke between joint 1 and joint 2
 PITCH_LINK_INERTIA_KGM2 = 1.0e-5
+GUARD_MASS_KG = 0.01           # a lateral wheel's frictionless face guard (see below)
+GUARD_INSET_M = 0.003          # guard radius = roller ring radius − inset: off a flat floor
+GUARD_PROTRUSION_M = 0.002     # beyond each face of the wheel
 
 
 def wheel_yaw_rad(drive: Sequence[float], sign: int) -> float:
@@ -80,12 +87,14 @@ def _box_link(name: str, mass: float, com: Sequence[float], box: ChassisBox,
             + f'    <collision>\n{geometry}    </collision>\n  </link>\n')
 
 
-def _body_com(vehicle: VehicleDescription, link: str, extra_mass: float,
-              extra_position: Sequence[float]) -> tuple[float, tuple[float, float, float]]:
-    """Return (mass, com in base_link) of a link's body without its wheels and extras."""
+def _body_com(vehicle: VehicleDescription, link: str, extras) -> tuple[float, tuple]:
+    """Return (mass, com in base_link) of a link's body without its wheels and extras.
+
+    :param extras: (mass, position) pairs of the other small links the part's mass includes.
+    """
     part = vehicle.links[link]
     wheels = [w for w in vehicle.wheels if w.link == link]
-    mass = part.mass_kg - len(wheels) * vehicle.wheel_mass_kg - extra_mass
+    mass = part.mass_kg - len(wheels) * vehicle.wheel_mass_kg - sum(m for m, _ in extras)
     if mass <= 0.0:
         raise ChugoError(f'vehicle description: links.{link}.mass_kg ({part.mass_kg}) must '
                          f"exceed its {len(wheels)} wheels' mass")
@@ -93,15 +102,24 @@ def _body_com(vehicle: VehicleDescription, link: str, extra_mass: float,
     for wheel in wheels:
         for axis in range(3):
             moment[axis] -= vehicle.wheel_mass_kg * wheel.position_m[axis]
-    for axis in range(3):
-        moment[axis] -= extra_mass * extra_position[axis]
+    for extra_mass, extra_position in extras:
+        for axis in range(3):
+            moment[axis] -= extra_mass * extra_position[axis]
     return mass, tuple(m / mass for m in moment)
+
+
+def _guarded(vehicle: VehicleDescription, wheel_model: str) -> list:
+    return [w for w in vehicle.wheels if not w.drives_x] if wheel_model == 'rounded' else []
 
 
 def vehicle_urdf(vehicle: VehicleDescription, wheel_model: str = 'sphere') -> str:
     """Return the URDF text of the vehicle.
 
-    :param wheel_model: one of :data:`WHEEL_MODELS` (collision shape of the wheels).
+    :param wheel_model: one of :data:`WHEEL_MODELS` (collision shape of the wheels). With
+        ``rounded`` each lateral wheel also gets a ``<name>_guard`` link, fixed to the wheel's
+        parent: a disc a little smaller than the roller ring and a little wider, which the
+        simulator makes frictionless. It stands for the free rollers on the wheel's faces,
+        which let a lateral wheel slide up a step face instead of scraping it.
     :raises ChugoError: for an unknown wheel model or a part lighter than its wheels.
     """
     if wheel_model not in WHEEL_MODELS:
@@ -110,8 +128,12 @@ def vehicle_urdf(vehicle: VehicleDescription, wheel_model: str = 'sphere') -> st
     chassis = vehicle.chassis or default_chassis(vehicle)
     joint = vehicle.pitch_joint.position_m
     r, width, m_w = vehicle.wheel_radius_m, vehicle.wheel_width_m, vehicle.wheel_mass_kg
-    rear_mass, rear_com = _body_com(vehicle, 'rear', 0.0, joint)
-    front_mass, front_com = _body_com(vehicle, 'front', PITCH_LINK_MASS_KG, joint)
+    guarded = _guarded(vehicle, wheel_model)
+    roller_r = 0.5 * width
+    rear_mass, rear_com = _body_com(vehicle, 'rear', [(GUARD_MASS_KG, w.position_m)
+                                                      for w in guarded if w.link == 'rear'])
+    front_mass, front_com = _body_com(vehicle, 'front', [(PITCH_LINK_MASS_KG, joint)] + [
+        (GUARD_MASS_KG, w.position_m) for w in guarded if w.link == 'front'])
     front_com_local = tuple(c - j for c, j in zip(front_com, joint))
     out = [f'<?xml version="1.0"?>\n<!-- Generated from the vehicle description '
            f'"{vehicle.name}" by chugo_vehicle.sim.urdf; do not edit. -->\n'
@@ -150,11 +172,19 @@ def vehicle_urdf(vehicle: VehicleDescription, wheel_model: str = 'sphere') -> st
         cylinder = (f'      <origin xyz="0 0 0" rpy="{_f(math.pi / 2)} 0 0"/>\n'
                     f'      <geometry><cylinder radius="{_f(r)}" length="{_f(width)}"/>'
                     '</geometry>\n')
-        if wheel_model == 'sphere' and wheel.drives_x:
-            shape = ('      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-                     f'      <geometry><sphere radius="{_f(r)}"/></geometry>\n')
+        if wheel_model in ('sphere', 'rounded') and wheel.drives_x:
+            shapes = [('      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+                       f'      <geometry><sphere radius="{_f(r)}"/></geometry>\n')]
+        elif wheel_model == 'rounded':
+            ring = r - roller_r
+            shapes = [(f'      <origin xyz="{_xyz((ring * math.cos(a), 0.0, ring * math.sin(a)))}"'
+                       ' rpy="0 0 0"/>\n'
+                       f'      <geometry><sphere radius="{_f(roller_r)}"/></geometry>\n')
+                      for a in (-0.5 * math.pi + 2 * math.pi * k / LATERAL_ROLLERS
+                                for k in range(LATERAL_ROLLERS))]     # one roller at the bottom
         else:
-            shape = cylinder
+            shapes = [cylinder]
+        collisions = ''.join(f'    <collision>\n{shape}    </collision>\n' for shape in shapes)
         out.append(f'  <joint name="{wheel.name}" type="continuous">\n'
                    f'    <parent link="{parent}"/>\n    <child link="{wheel.name}_link"/>\n'
                    f'    <origin xyz="{_xyz(origin)}" rpy="0 0 {_f(yaw)}"/>\n'
@@ -165,6 +195,16 @@ def vehicle_urdf(vehicle: VehicleDescription, wheel_model: str = 'sphere') -> st
         out.append(f'  <link name="{wheel.name}_link">\n'
                    + _inertial(m_w, (0.0, 0.0, 0.0), (i_rim, i_axle, i_rim))
                    + f'    <visual>\n{cylinder}      <material name="wheel"/>\n    </visual>\n'
-                   + f'    <collision>\n{shape}    </collision>\n  </link>\n')
+                   + collisions + '  </link>\n')
+        if wheel in guarded:
+            out.append(f'  <joint name="{wheel.name}_guard_joint" type="fixed">\n'
+                       f'    <parent link="{parent}"/>\n    <child link="{wheel.name}_guard"/>\n'
+                       f'    <origin xyz="{_xyz(origin)}" rpy="0 0 {_f(yaw)}"/>\n  </joint>\n')
+            guard = (f'      <origin xyz="0 0 0" rpy="{_f(math.pi / 2)} 0 0"/>\n'
+                     f'      <geometry><cylinder radius="{_f(r - roller_r - GUARD_INSET_M)}" '
+                     f'length="{_f(width + 2 * GUARD_PROTRUSION_M)}"/></geometry>\n')
+            out.append(f'  <link name="{wheel.name}_guard">\n'
+                       + _inertial(GUARD_MASS_KG, (0.0, 0.0, 0.0), (1e-6, 1e-6, 1e-6))
+                       + f'    <collision>\n{guard}    </collision>\n  </link>\n')
     out.append('</robot>\n')
     return ''.join(out)
