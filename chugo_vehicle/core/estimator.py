@@ -48,13 +48,15 @@ class EstimatorSettings:
     geometry_sigma_m: float = 0.004     # trust in "R lies on the trail"
     odometry_sigma_m: float = 0.02      # trust in the odometric position of M
     history_m: float = 0.5              # trail kept behind the rear axle
+    min_evidence_m: float = 0.004       # the rear-link check acts if it moves R this much nearer
+    max_skid: float = 0.5               # the axle may outrun its wheels by this fraction
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
         for name in ('trail_spacing_m', 'tangent_half_chord_m', 'front_chord_m',
                      'search_window_m', 'geometry_sigma_m', 'odometry_sigma_m', 'history_m',
-                     'max_alpha_rad'):
+                     'max_alpha_rad', 'min_evidence_m', 'max_skid'):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 raise ChugoError(f'estimator: {name} must be finite and > 0, got {value}')
@@ -254,6 +256,14 @@ class ConfigurationEstimator:
         dist, _ = trail.project(trail.at(cand) + rear_offset, sigma_max=sigma)
         cost = (dist / s.geometry_sigma_m) ** 2 + ((cand - sigma) / s.odometry_sigma_m) ** 2
         best = float(cand[int(np.argmin(cost))])
+        here = float(trail.project(trail.at(sigma) + rear_offset, sigma_max=sigma)[0][0])
+        if here - float(dist.min()) < s.min_evidence_m:
+            best = sigma            # the trail under the rear link is not telling: no pull
+        # Slip bounds the correction: the axle moves between standing still and a fraction
+        # more than the wheels claim, so a biased angle cannot drag it backwards for good.
+        advance = speed * dt
+        low, high = sorted((self._sigma_m, self._sigma_m + (1.0 + s.max_skid) * advance))
+        best = min(max(best, low - s.trail_spacing_m), high + s.trail_spacing_m)
         correction = best - sigma
         self._sigma_m = best
         middle = trail.at(best)

@@ -1,0 +1,127 @@
+"""The online configuration estimator and odometry against exact two-link scenes (no ROS)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.kinematics import BodyConfiguration, ReferenceModel
+from chugo_vehicle.core.sensors import AngleFilter
+from estimator_scenes import axle_path_slope, axle_path_step, Scene
+
+GROUPS = ('rear', 'middle', 'front')
+
+
+def _omega(prototype, speeds):
+    r = prototype.wheel_radius_m
+    return np.array([speeds[GROUPS.index(w.group)] / (r * w.sign * w.drive[0])
+                     if w.drives_x else 0.0 for w in prototype.wheels])
+
+
+def _scene(prototype, kind):
+    r = prototype.wheel_radius_m
+    path = axle_path_step(0.09, r) if kind == 'step' else \
+        axle_path_slope(math.radians(45.0), 0.09, r)
+    return Scene(path, 0.4, 0.195, r)
+
+
+def _run(prototype, kind, slip=1.0, noise=0.0, tau=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    est = ConfigurationEstimator(prototype)
+    filters = [AngleFilter(tau), AngleFilter(tau)]
+    err, truth, got = [], [], []
+    for t, ta, tb, alphas, speeds in _scene(prototype, kind).run(-0.2, 1.2, 0.25, 0.01):
+        a = filters[0].update(t, ta + rng.normal(0.0, noise))[0]
+        b = filters[1].update(t, tb + rng.normal(0.0, noise))[0]
+        q = est.update(t, a, b, _omega(prototype, speeds * slip)).q
+        got.append(q.as_array()[2:])
+        truth.append(alphas)
+        err.append(np.abs(q.as_array()[2:] - alphas))
+    return np.degrees(np.array(err)), np.degrees(np.array(truth)), np.degrees(np.array(got))
+
+
+@pytest.mark.parametrize('kind', ['step', 'slope'])
+def test_contact_angles_track_the_exact_scene(prototype, kind):
+    err, truth, got = _run(prototype, kind)
+    # The error sits at the transitions (a 1 cm chord against a kink): median ~0, mean small.
+    assert np.all(err.mean(axis=0) < 5.0), err.mean(axis=0)
+    assert np.all(np.median(err, axis=0) < 1.0), np.median(err, axis=0)
+    assert np.all(np.percentile(err, 90, axis=0) < 10.0), np.percentile(err, 90, axis=0)
+    # Every group sees its transition: the step face (90°) or the 45° slope.
+    peak = 60.0 if kind == 'step' else 35.0
+    assert np.all(got.max(axis=0) > peak) and np.all(truth.max(axis=0) > peak)
+
+
+def test_robust_to_slip_and_sensor_noise(prototype):
+    # 15 % wheel slip, 3 mrad angle noise through the sensor_bridge's 20 ms filter.
+    err, _, _ = _run(prototype, 'step', slip=1.15, noise=0.003, tau=0.02)
+    assert np.all(err.mean(axis=0) < 6.0), err.mean(axis=0)
+    assert np.all(np.median(err, axis=0) < 5.0), np.median(err, axis=0)
+
+
+def test_uniform_slope_from_the_first_sample(prototype):
+    est = ConfigurationEstimator(prototype)
+    slope = math.radians(30.0)
+    for k in range(100):
+        q = est.update(0.01 * k, 0.0, slope, _omega(prototype, [0.2, 0.2, 0.2])).q
+    np.testing.assert_allclose([q.alpha_rear, q.alpha_middle, q.alpha_front], [slope] * 3,
+                               atol=math.radians(0.5))
+
+
+def test_standing_still_and_reversing_stay_finite(prototype):
+    est = ConfigurationEstimator(prototype)
+    for k in range(50):
+        est.update(0.01 * k, 0.0, 0.0, np.zeros(7))
+    for k in range(50, 150):
+        q = est.update(0.01 * k, 0.0, 0.0, _omega(prototype, [-0.3, -0.3, -0.3])).q
+        assert q.is_finite()
+    assert abs(q.alpha_middle) < math.radians(2.0)
+
+
+@pytest.mark.parametrize('args', [
+    (0.0, math.nan, 0.0, np.zeros(7)),
+    (0.0, 0.0, 0.0, np.zeros(6)),
+    (0.0, 0.0, 0.0, [math.inf] + [0.0] * 6),
+])
+def test_bad_input_raises_the_package_error(prototype, args):
+    with pytest.raises(ChugoError):
+        ConfigurationEstimator(prototype).update(*args)
+
+
+def test_configuration_aware_odometry_beats_flat_odometry_on_the_step(prototype):
+    scene = _scene(prototype, 'step')
+    est = ConfigurationEstimator(prototype)
+    aware = ConfigurationOdometry(prototype)
+    flat = ConfigurationOdometry(prototype, ReferenceModel.FIXED)
+    start = None
+    for t, ta, tb, alphas, speeds in scene.run(-0.2, 1.0, 0.25, 0.01):
+        omega = _omega(prototype, speeds)
+        q = est.update(t, ta, tb, omega).q
+        a = aware.update(t, omega, q)
+        f = flat.update(t, omega, q)
+        pose = scene.at(scene.pose(np.interp(-0.2, scene.path[:, 0], scene.arc)
+                                   + 0.25 * t)[3][1])
+        start = pose if start is None else start
+    true_dx, true_dz = pose - start
+    assert true_dz == pytest.approx(0.09, abs=1e-3)          # the middle axle climbed
+    assert a.z_m == pytest.approx(true_dz, abs=0.015)
+    assert abs(a.x_m - true_dx) < 0.5 * abs(f.x_m - true_dx)
+    assert f.z_m == 0.0
+    assert np.all(np.linalg.eigvalsh(a.pose_covariance) >= -1e-12)
+    assert a.pose_covariance[0, 0] > 0.0
+
+
+def test_odometry_twist_matches_the_kinematics_on_flat_ground(prototype):
+    from chugo_vehicle.core.kinematics import Kinematics
+    kin = Kinematics(prototype)
+    odo = ConfigurationOdometry(prototype)
+    twist = [0.2, -0.1, 0.3]
+    omega, _ = kin.wheel_references(twist)
+    for k in range(101):
+        state = odo.update(0.01 * k, omega, BodyConfiguration())
+    np.testing.assert_allclose(state.twist, twist, atol=1e-12)
+    assert state.yaw_rad == pytest.approx(0.3, abs=1e-9)     # 1 s at 0.3 rad/s
+    assert state.twist_covariance[0, 0] > 0.0
