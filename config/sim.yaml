@@ -34,6 +34,11 @@ simulator:
     paper_mu04:
       description: Table I friction (static 0.4) as the single Bullet coefficient
       wheel_mu: 0.4
+    slope_mu04:
+      description: Table I friction; rear part's centre of mass 70 mm further back (passes the 45 deg slope)
+      wheel_mu: 0.4
+      link_com_m:
+        rear: [-0.270, 0.0, 0.020]
     climbing:
       description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
       wheel_mu: 0.8

@@ -134,7 +134,7 @@ def test_chassis_section_is_validated_strictly():
 
 def test_sim_config_profiles_and_validation():
     """Both named profiles load; bad values raise naming the field."""
-    assert {'paper_mu04', 'climbing'} <= set(profile_names())
+    assert {'paper_mu04', 'slope_mu04', 'climbing'} <= set(profile_names())
     paper = load_sim_config(profile='paper_mu04')
     assert paper.wheel_mu == pytest.approx(0.4)
     assert load_sim_config(profile='climbing').wheel_mu > paper.wheel_mu
@@ -150,6 +150,13 @@ def test_sim_config_profiles_and_validation():
     bad['simulator']['physics']['wheel_mu'] = -0.4
     with pytest.raises(ChugoError, match='wheel_mu'):
         sim_config_from_dict(bad)
+    bad = copy.deepcopy(document)
+    bad['simulator']['profiles']['slope_mu04']['link_com_m'] = {'middle': [0.0, 0.0, 0.0]}
+    with pytest.raises(ChugoError, match='link_com_m'):
+        sim_config_from_dict(bad, 'slope_mu04')
+    bad['simulator']['profiles']['slope_mu04']['link_com_m'] = {'rear': [0.0, 'x', 0.0]}
+    with pytest.raises(ChugoError, match='link_com_m.rear'):
+        sim_config_from_dict(bad, 'slope_mu04')
     bad = copy.deepcopy(document)
     bad['simulator']['sensors']['channels']['tilt_1']['gain'] = 2.0
     with pytest.raises(ChugoError, match='tilt_1'):

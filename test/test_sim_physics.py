@@ -90,3 +90,15 @@ def test_paper_friction_cannot_climb_the_step(prototype):
         trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
     assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
     assert trace.status.progress_m < 0.0          # the rear group never reached the step
+
+
+def test_slope_at_paper_friction_with_the_rear_mass_moved_back(prototype):
+    """``slope_mu04`` (μ = 0.4, rear CoM at −0.27 m) passes the 45° slope; it changes no μ."""
+    config = load_sim_config(profile='slope_mu04')
+    assert config.wheel_mu == pytest.approx(0.4)
+    with VehicleSimulator(prototype, config, load_scenario('slope'), seed=0) as sim:
+        assert sim.vehicle.links['rear'].com_m[0] == pytest.approx(-0.27)
+        assert prototype.links['rear'].com_m[0] == pytest.approx(-0.2)     # caller's intact
+        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
+    assert trace.status.state is RunState.SUCCESS, trace.status.text
+    assert trace.arrays()['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.vehicle import LINKS, VehicleDescription
 from chugo_vehicle.sim.urdf import WHEEL_MODELS
 
 SENSOR_CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
@@ -138,8 +139,18 @@ class SimConfig:
     contact_damping_n_s_per_m: float = 1.1e3
     gravity_mps2: float = 9.81
     settle_s: float = 0.3
+    link_com_m: tuple = ()      # ((link, (x, y, z)), ...): a profile's centre-of-mass changes
     sensors: SensorConfig = field(default_factory=lambda: SensorConfig(
         channels={name: SensorChannel() for name in SENSOR_CHANNELS}))
+
+    def apply_to(self, vehicle: VehicleDescription) -> VehicleDescription:
+        """Return the vehicle with this profile's geometry changes (unchanged if none)."""
+        if not self.link_com_m:
+            return vehicle
+        links = dict(vehicle.links)
+        for link, com in self.link_com_m:
+            links[link] = replace(links[link], com_m=tuple(com))
+        return replace(vehicle, links=links)
 
     @property
     def substeps(self) -> int:
@@ -159,8 +170,17 @@ _PHYSICS_KEYS = {'physics_rate_hz', 'control_rate_hz', 'solver_iterations', 'whe
 
 
 def _physics(raw: Mapping, where: str, base: SimConfig) -> SimConfig:
-    raw = _keys(raw, where, _PHYSICS_KEYS | {'description'})
+    raw = _keys(raw, where, _PHYSICS_KEYS | {'description', 'link_com_m'})
     values = {}
+    if 'link_com_m' in raw:
+        coms = _keys(raw['link_com_m'], f'{where}.link_com_m', set(LINKS))
+        pairs = []
+        for link, com in coms.items():
+            here = f'{where}.link_com_m.{link}'
+            if not isinstance(com, (list, tuple)) or len(com) != 3:
+                raise ChugoError(f'{here}: expected a list of 3 numbers, got {com!r}')
+            pairs.append((link, tuple(_num({'v': v}, 'v', here) for v in com)))
+        values['link_com_m'] = tuple(pairs)
     for key in _PHYSICS_KEYS - {'wheel_model', 'solver_iterations'}:
         if key in raw:
             values[key] = _num(raw, key, where, positive=key not in ('settle_s',),

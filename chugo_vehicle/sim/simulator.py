@@ -131,7 +131,8 @@ def _rotation(quaternion) -> np.ndarray:
 class VehicleSimulator:
     """One simulated run of the vehicle in a scenario.
 
-    :param vehicle: the validated vehicle description (the URDF is generated from it).
+    :param vehicle: the validated vehicle description (the URDF is generated from it, after
+        the profile's ``link_com_m`` changes; :attr:`vehicle` is the description simulated).
     :param config: physics/friction/sensor profile (:func:`load_sim_config`).
     :param scenario: terrain, start pose and end conditions (:func:`load_scenario`).
     :param seed: seed of the sensor-noise generator.
@@ -143,6 +144,7 @@ class VehicleSimulator:
                  seed: int = 0, gui: bool = False):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ChugoError(f'seed must be a non-negative integer, got {seed!r}')
+        vehicle = config.apply_to(vehicle)     # a profile may move centres of mass
         self.vehicle = vehicle
         self.config = config
         self.scenario = scenario
