@@ -1,5 +1,6 @@
 """``chugo analyze`` on a real MCAP bag written with known slip and disturbance."""
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.eval.series import load_run
 
-from conftest import CONFIG
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 SIGNS = np.array([1, -1, -1, 1, 1, 1, -1])
 NAMES = [f'wheel_{i}' for i in range(1, 8)]
@@ -27,7 +28,7 @@ def _joint_state(t_ns, field, values):
 
 
 def _write_bag(path, n=200):
-    """A 2 s run: wheels 4 % fast against a 0.25 m/s middle axle, references 2 % above ω.
+    """Write a 2 s run: wheels 4 % fast against a 0.25 m/s middle axle, references 2 % above ω.
 
     For a quarter of the samples the torques are at the motor limit (c < 1).
     """
@@ -70,7 +71,7 @@ def test_chugo_analyze_markdown_and_json(tmp_path):
     bag = tmp_path / 'run'
     _write_bag(bag)
     out = tmp_path / 'figures.json'
-    chugo = str((__import__('pathlib').Path(sys.prefix) / 'bin' / 'chugo'))
+    chugo = str(Path(sys.prefix) / 'bin' / 'chugo')
     result = subprocess.run([chugo, 'analyze', str(bag), '--json', str(out), '--t-start', '0'],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
@@ -91,7 +92,7 @@ def test_bad_bags_one_line_error(tmp_path, content, message):
     path = tmp_path / 'x.mcap'
     if content is not None:
         path.write_bytes(content)
-    chugo = str((__import__('pathlib').Path(sys.prefix) / 'bin' / 'chugo'))
+    chugo = str(Path(sys.prefix) / 'bin' / 'chugo')
     result = subprocess.run([chugo, 'analyze', str(path)], capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 1
