@@ -1,7 +1,8 @@
 # vehicle_sim: the PyBullet stand-in for the prototype (docs/vehicle_model.md).
 # Node parameters live under vehicle_sim/ros__parameters; the physics, the named friction /
-# geometry profiles and the I/O card's sensor model under `simulator` (read by
-# chugo_vehicle.sim.config, not ROS parameters).
+# geometry profiles and the I/O card's sensor model under its `simulator` key (read by
+# chugo_vehicle.sim.config; the node does not declare them, so a --params-file run ignores
+# them as parameters). Nested here so that rcl can parse this file as a params file.
 vehicle_sim:
   ros__parameters:
     scenario: step              # flat | slope | step (config/scenarios.yaml)
@@ -16,41 +17,40 @@ vehicle_sim:
     slope_height_m: -1.0
     gui: false
     exit_on_end: true
-
-simulator:
-  physics:
-    physics_rate_hz: 300.0
-    control_rate_hz: 100.0
-    solver_iterations: 50
-    wheel_model: rounded            # rounded | sphere | cylinder (docs/vehicle_model.md)
-    wheel_mu: 0.4                   # Table I static friction (Bullet: wheel_mu * ground_mu)
-    ground_mu: 1.0
-    body_mu: 0.5                    # chassis boxes against terrain
-    contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
-    contact_damping_n_s_per_m: 1100.0     # ~ 2 sqrt(k m), m ~ 3 kg per wheel
-    gravity_mps2: 9.81
-    settle_s: 0.3                   # physics time to settle at the start pose before t = 0
-  profiles:
-    paper_mu04:
-      description: Table I friction (static 0.4) as the single Bullet coefficient
-      wheel_mu: 0.4
-    slope_mu04:
-      description: Table I friction; rear part's centre of mass 70 mm further back (passes the 45 deg slope)
-      wheel_mu: 0.4
-      link_com_m:
-        rear: [-0.270, 0.0, 0.020]
-    climbing:
-      description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
-      wheel_mu: 0.8
-  sensors:
-    # I/O card, nominal transfer (sensor_bridge inverts exactly this; change it only together):
-    # pot_joint_1 = 2.5 + 2.0 theta_a, pot_joint_2 = 2.5 + 2.0 roll_joint_2,
-    # tilt_1 = 2.5 + 2.0 pitch_rep103 (= -theta_b), tilt_2 = 2.5 + 2.0 roll_rep103.
-    v_min: 0.0
-    v_max: 5.0
-    bits: 12                        # quantised to 4095 steps over [v_min, v_max]
-    channels:
-      pot_joint_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
-      pot_joint_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
-      tilt_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}
-      tilt_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}
+    simulator:
+      physics:
+        physics_rate_hz: 300.0
+        control_rate_hz: 100.0
+        solver_iterations: 50
+        wheel_model: rounded            # rounded | sphere | cylinder (docs/vehicle_model.md)
+        wheel_mu: 0.4                   # Table I static friction (Bullet: wheel_mu * ground_mu)
+        ground_mu: 1.0
+        body_mu: 0.5                    # chassis boxes against terrain
+        contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
+        contact_damping_n_s_per_m: 1100.0     # ~ 2 sqrt(k m), m ~ 3 kg per wheel
+        gravity_mps2: 9.81
+        settle_s: 0.3                   # physics time to settle at the start pose before t = 0
+      profiles:
+        paper_mu04:
+          description: Table I friction (static 0.4) as the single Bullet coefficient
+          wheel_mu: 0.4
+        slope_mu04:
+          description: Table I friction; rear part's centre of mass 70 mm further back (passes the 45 deg slope)
+          wheel_mu: 0.4
+          link_com_m:
+            rear: [-0.270, 0.0, 0.020]
+        climbing:
+          description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
+          wheel_mu: 0.8
+      sensors:
+        # I/O card, nominal transfer (sensor_bridge inverts exactly this; change it only together):
+        # pot_joint_1 = 2.5 + 2.0 theta_a, pot_joint_2 = 2.5 + 2.0 roll_joint_2,
+        # tilt_1 = 2.5 + 2.0 pitch_rep103 (= -theta_b), tilt_2 = 2.5 + 2.0 roll_rep103.
+        v_min: 0.0
+        v_max: 5.0
+        bits: 12                        # quantised to 4095 steps over [v_min, v_max]
+        channels:
+          pot_joint_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
+          pot_joint_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.002}
+          tilt_1: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}
+          tilt_2: {offset_v: 2.5, gain_v_per_rad: 2.0, bias_v: 0.0, noise_std_v: 0.004}

@@ -132,6 +132,10 @@ def test_chassis_section_is_validated_strictly():
     assert vehicle_from_dict(document).chassis is None      # optional: defaults are derived
 
 
+def _sim(document):
+    return document['vehicle_sim']['ros__parameters']['simulator']
+
+
 def test_sim_config_profiles_and_validation():
     """Both named profiles load; bad values raise naming the field."""
     assert {'paper_mu04', 'slope_mu04', 'climbing'} <= set(profile_names())
@@ -147,18 +151,18 @@ def test_sim_config_profiles_and_validation():
     with pytest.raises(ChugoError, match='wheel_mu'):
         sim_config_from_dict(document, 'paper_mu04', wheel_mu=float('nan'))
     bad = copy.deepcopy(document)
-    bad['simulator']['physics']['wheel_mu'] = -0.4
+    _sim(bad)['physics']['wheel_mu'] = -0.4
     with pytest.raises(ChugoError, match='wheel_mu'):
         sim_config_from_dict(bad)
     bad = copy.deepcopy(document)
-    bad['simulator']['profiles']['slope_mu04']['link_com_m'] = {'middle': [0.0, 0.0, 0.0]}
+    _sim(bad)['profiles']['slope_mu04']['link_com_m'] = {'middle': [0.0, 0.0, 0.0]}
     with pytest.raises(ChugoError, match='link_com_m'):
         sim_config_from_dict(bad, 'slope_mu04')
-    bad['simulator']['profiles']['slope_mu04']['link_com_m'] = {'rear': [0.0, 'x', 0.0]}
+    _sim(bad)['profiles']['slope_mu04']['link_com_m'] = {'rear': [0.0, 'x', 0.0]}
     with pytest.raises(ChugoError, match='link_com_m.rear'):
         sim_config_from_dict(bad, 'slope_mu04')
     bad = copy.deepcopy(document)
-    bad['simulator']['sensors']['channels']['tilt_1']['gain'] = 2.0
+    _sim(bad)['sensors']['channels']['tilt_1']['gain'] = 2.0
     with pytest.raises(ChugoError, match='tilt_1'):
         sim_config_from_dict(bad)
 

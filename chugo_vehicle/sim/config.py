@@ -1,8 +1,9 @@
 """Simulator and scenario configuration: ``config/sim.yaml`` and ``config/scenarios.yaml``.
 
 ``sim.yaml`` holds the node's parameters under ``vehicle_sim: ros__parameters:`` and, under
-the top key ``simulator:``, the physics defaults, named friction/geometry ``profiles`` (each a
-set of overrides of ``physics``) and the I/O card's sensor model. ``scenarios.yaml`` holds the
+its ``simulator:`` key (nested so that rcl parses the file as a params file), the physics
+defaults, named friction/geometry ``profiles`` (each a set of overrides of ``physics``) and
+the I/O card's sensor model. ``scenarios.yaml`` holds the
 terrains, start poses, commanded speeds and end conditions. Everything validates into frozen
 dataclasses; a bad value raises :class:`ChugoError` naming the field.
 """
@@ -214,11 +215,14 @@ def sim_config_from_dict(document: Any, profile: str | None = None, **overrides)
     :param profile: profile name; ``None`` takes ``vehicle_sim.ros__parameters.profile``.
     :param overrides: physics keys to override last (e.g. ``wheel_mu=0.6``).
     """
-    top = _keys(document, 'sim.yaml', {'vehicle_sim', 'simulator'}, {'simulator'})
-    sim = _keys(top['simulator'], 'simulator', {'physics', 'profiles', 'sensors'},
+    top = _keys(document, 'sim.yaml', {'vehicle_sim'}, {'vehicle_sim'})
+    node = _keys(top['vehicle_sim'], 'vehicle_sim', {'ros__parameters'}, {'ros__parameters'})
+    params = node['ros__parameters']
+    if not isinstance(params, Mapping) or 'simulator' not in params:
+        raise ChugoError('sim.yaml: vehicle_sim.ros__parameters.simulator: missing')
+    sim = _keys(params['simulator'], 'simulator', {'physics', 'profiles', 'sensors'},
                 {'physics', 'profiles', 'sensors'})
     if profile is None:
-        params = (top.get('vehicle_sim') or {}).get('ros__parameters') or {}
         profile = params.get('profile', 'paper_mu04')
     profiles = _keys(sim['profiles'], 'simulator.profiles', set(sim['profiles'] or {}))
     if profile not in profiles:
@@ -248,7 +252,10 @@ def profile_names(path: str | Path | None = None) -> tuple[str, ...]:
         from chugo_vehicle.paths import config_path
         path = config_path('sim.yaml')
     document = _read_yaml(path, 'sim config')
-    return tuple((document.get('simulator') or {}).get('profiles') or {})
+    try:
+        return tuple(document['vehicle_sim']['ros__parameters']['simulator']['profiles'])
+    except (KeyError, TypeError):
+        raise ChugoError(f'sim config: {path} has no simulator profiles') from None
 
 
 # ---------------------------------------------------------------------------- scenarios
