@@ -39,7 +39,9 @@ def run(vehicle, scenario: str, profile: str, model: ReferenceModel, **overrides
             'end_t_s': round(trace.status.t_s, 2), 'progress_m': round(trace.status.progress_m, 3),
             'max_theta_a_rad': round(float(a['configuration'][:, 0].max()), 3),
             'peak_torque_nm': round(float(np.abs(a['torque_nm']).max()), 2),
-            'saturated_fraction': round(saturated, 3), 'wall_s': round(wall, 1)}
+            'saturated_fraction': round(saturated, 3),
+            'max_chassis_contact_n': round(float(a['body_contact_n'].max()), 1),
+            'wall_s': round(wall, 1)}
 
 
 def main(argv=None) -> int:
@@ -62,7 +64,7 @@ def main(argv=None) -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / 'sim_climb.json').write_text(json.dumps(result, indent=2) + '\n')
     header = ['| scenario | profile | μ | reference | outcome | end t [s] | progress [m] | '
-              'max θa [rad] | peak τ [N·m] | c<1 share |', '|' + '---|' * 10]
+              'max θa [rad] | peak τ [N·m] | c<1 share | chassis contact [N] |', '|' + '---|' * 11]
     lines = ['# Climbing study (ROS-free closed loop, true configuration)', '',
              'Success = every axle group 0.10 m beyond the top edge, on top. Progress = '
              'rearmost group past the obstacle start.', '', *header]
@@ -70,7 +72,8 @@ def main(argv=None) -> int:
         lines.append(f'| {row["scenario"]} | {row["profile"]} | {row["wheel_mu"]:g} | '
                      f'{row["reference"]} | {row["status"]} | {row["end_t_s"]} | '
                      f'{row["progress_m"]} | {row["max_theta_a_rad"]} | '
-                     f'{row["peak_torque_nm"]} | {row["saturated_fraction"]} |')
+                     f'{row["peak_torque_nm"]} | {row["saturated_fraction"]} | '
+                     f'{row["max_chassis_contact_n"]} |')
     (RESULTS / 'sim_climb.md').write_text('\n'.join(lines) + '\n')
     print('\n'.join(lines))
     return 0

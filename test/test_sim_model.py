@@ -241,3 +241,29 @@ def test_truth_at_rest_is_flat_and_readings_nominal(prototype):
         np.testing.assert_allclose(truth.configuration.as_array(), 0.0, atol=0.02)
         np.testing.assert_allclose(truth.base_position_m, [0, 0, 0.066], atol=0.003)
         np.testing.assert_allclose(sample.analog_v, 2.5, atol=0.06)
+
+
+def test_sim_package_imports_with_ros_unavailable():
+    """``chugo_vehicle.sim`` is ROS-free: it imports with rclpy and *_msgs blocked."""
+    import subprocess
+    import sys
+    import textwrap
+    script = textwrap.dedent("""
+        import importlib, sys
+        class Block:
+            def find_spec(self, name, path=None, target=None):
+                root = name.split('.')[0]
+                if root in ('rclpy', 'rosidl_runtime_py') or root.endswith('_msgs'):
+                    raise ImportError('ROS blocked: ' + name)
+                return None
+        sys.meta_path.insert(0, Block())
+        for name in ('chugo_vehicle.sim', 'chugo_vehicle.sim.harness',
+                     'chugo_vehicle.sim.terrain', 'chugo_vehicle.sim.sensors'):
+            importlib.import_module(name)
+        assert not [m for m in sys.modules if m.split('.')[0] == 'rclpy']
+        print('ok')
+    """)
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().endswith('ok')

@@ -131,3 +131,36 @@ def test_vehicle_sim_node_lockstep(ros_context, node_process):
     code, _, err = proc.stop()
     assert 'Traceback' not in err
     assert 'dropped' in err or 'dropped' in _
+
+
+def test_vehicle_sim_exits_cleanly_when_the_scenario_ends(ros_context, node_process):
+    """With no controller it steps on the timeout; at the end it reports and exits 0."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    proc = node_process('vehicle_sim', '--ros-args', '-p', 'scenario:=flat',
+                        '-p', 'lockstep_timeout_s:=0.001', '-p', 'exit_on_end:=true')
+    node = rclpy.create_node('sim_end_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    statuses = []
+    node.create_subscription(DiagnosticStatus, 'sim/scenario_status', statuses.append,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        assert wait_for(lambda: proc.proc.poll() is not None, 90.0,
+                        lambda: executor.spin_once(timeout_sec=0.05))
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.02)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    code, out, err = proc.stop()
+    assert code == 0, err
+    assert 'Traceback' not in err
+    final = statuses[-1]
+    assert final.message.startswith('failure: stalled'), [s.message for s in statuses[-3:]]
+    assert final.level == DiagnosticStatus.ERROR
+    values = {kv.key: kv.value for kv in final.values}
+    assert int(values['missed_cycles']) > 100

@@ -80,7 +80,7 @@ def test_step_climb_with_proposed_references(prototype):
     a = trace.arrays()
     assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02          # up on the step
     assert a['configuration'][:, 0].max() > 0.3                   # the front link lifted
-    assert trace.status.t_s < 25.0
+    assert a['body_contact_n'].max() == 0.0                       # only wheels touched
 
 
 def test_paper_friction_cannot_climb_the_step(prototype):
