@@ -11,6 +11,7 @@ summary line. Ctrl-C (or SIGTERM) stops every process cleanly.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 import random
@@ -53,6 +54,9 @@ def add_parser(subparsers) -> None:
                         help='hardware-like timing instead of lockstep')
     parser.add_argument('--no-cmd-vel', action='store_true',
                         help='do not publish cmd_vel (another process drives)')
+    parser.add_argument('--heading-gain', type=float, default=2.0, metavar='PER_S',
+                        help="the driver's heading hold on runs without a yaw command: "
+                        'θ̇ = k·(ψ_start − ψ) from the simulated pose; 0 = off')
     parser.add_argument('--timeout', type=float, default=900.0, metavar='S',
                         help='wall-time limit of the whole run [s]')
     parser.add_argument('--summary-json', metavar='FILE', help='also write the summary here')
@@ -92,6 +96,8 @@ def _validate(args, scenarios) -> None:
         raise ChugoError(f'--seed must be >= 0, got {args.seed}')
     if args.timeout <= 0.0:
         raise ChugoError('--timeout must be > 0')
+    if not 0.0 <= args.heading_gain <= 50.0:
+        raise ChugoError(f'--heading-gain must be in [0, 50] 1/s, got {args.heading_gain}')
 
 
 def _scenarios() -> dict:
@@ -202,7 +208,7 @@ def _sim_args(args) -> list[str]:
 class _Watcher:
     """The run's own rclpy node: cmd_vel publisher and scenario-status listener."""
 
-    def __init__(self, domain_id: int, command, publish_cmd: bool):
+    def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import Twist
@@ -225,6 +231,26 @@ class _Watcher:
             (float(v) for v in command)
         self._publish_cmd = publish_cmd
         self._last_cmd = 0.0
+        # The driver keeps the heading it started with (as sim/harness.py's tracker does):
+        # it looks at the vehicle (sim/odom), it is not part of the controller under test.
+        self._heading_gain = heading_gain if command[2] == 0.0 else 0.0
+        self._yaw0 = None
+        self._yaw = None
+        if self._heading_gain > 0.0:
+            from nav_msgs.msg import Odometry
+            self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+
+    def _on_odom(self, msg) -> None:
+        o = msg.pose.pose.orientation
+        self._yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+        if self._yaw0 is None:
+            self._yaw0 = self._yaw
+
+    def _command(self):
+        if self._heading_gain > 0.0 and self._yaw is not None:
+            error = math.remainder(self._yaw0 - self._yaw, 2.0 * math.pi)
+            self._twist.angular.z = max(-1.0, min(1.0, self._heading_gain * error))
+        return self._twist
 
     def _on_status(self, msg) -> None:
         self.status = msg.message
@@ -240,7 +266,7 @@ class _Watcher:
         while True:
             now = time.monotonic()
             if self._publish_cmd and now - self._last_cmd >= CMD_VEL_PERIOD_S:
-                self._cmd_pub.publish(self._twist)
+                self._cmd_pub.publish(self._command())
                 self._last_cmd = now
             if now >= end:
                 return
@@ -284,7 +310,7 @@ def run(args) -> int:
                'domain_id': domain, 'profile': args.profile}
     code = 0
     try:
-        watcher = _Watcher(domain, command, not args.no_cmd_vel)
+        watcher = _Watcher(domain, command, not args.no_cmd_vel, args.heading_gain)
         for name in CONTROL_NODES:
             overrides = ['use_sim_time:=true']
             if name == 'reference_generator':
