@@ -181,7 +181,7 @@ def test_lockstep_waits_for_each_answer(tmp_path, node_process, probe_node):
 
     player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
                           '-p', 'delay_s:=1.0', '-p', 'topics:=[wheel_states]',
-                          '-p', 'lockstep_topic:=wheel_effort_commands')
+                          '-p', 'lockstep_topics:=[wheel_effort_commands]')
     assert wait_for(lambda: player.proc.poll() is not None, timeout=30, spin=answer_due)
     code, _, err = player.stop()
     assert code == 0, err

@@ -67,13 +67,14 @@ class PlayerConfig:
     delay_s: float
     tick_s: float
     exit_when_done: bool
-    lockstep_topic: str = ''
+    lockstep_topics: tuple = ()
+    lockstep_strict: bool = False
     lockstep_timeout_s: float = 2.0
 
 
 def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, topics,
                     publish_clock: bool, clock_rate_hz: float, delay_s: float, tick_s: float,
-                    exit_when_done: bool, lockstep_topic: str = '',
+                    exit_when_done: bool, lockstep_topics=(), lockstep_strict: bool = False,
                     lockstep_timeout_s: float = 2.0) -> PlayerConfig:
     """Return the player settings, or raise ChugoError naming the bad parameter."""
     if not (bag or '').strip():
@@ -85,5 +86,6 @@ def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, to
         clock_rate_hz=_in_range('clock_rate_hz', clock_rate_hz, 1.0, 1000.0),
         delay_s=_in_range('delay_s', delay_s, 0.0, 60.0),
         tick_s=_in_range('tick_s', tick_s, 0.0005, 0.1), exit_when_done=bool(exit_when_done),
-        lockstep_topic=(lockstep_topic or '').strip(),
+        lockstep_topics=tuple(t.strip() for t in (lockstep_topics or []) if t.strip()),
+        lockstep_strict=bool(lockstep_strict),
         lockstep_timeout_s=_in_range('lockstep_timeout_s', lockstep_timeout_s, 0.01, 60.0))

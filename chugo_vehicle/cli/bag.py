@@ -37,12 +37,33 @@ def add_parser(subparsers) -> None:
                       help='clock publishing rate (default 100 Hz)')
     play.add_argument('--delay', type=float, default=0.5, metavar='S',
                       help='wait S seconds before playing (discovery)')
-    play.add_argument('--lockstep', default='', metavar='TOPIC',
+    play.add_argument('--lockstep', nargs='+', default=[], metavar='TOPIC',
                       help='lockstep replay: pause at each recorded TOPIC message until the '
-                           'live graph answers it (same header stamp); TOPIC is not replayed')
+                           'live graph answers it (same header stamp); TOPICs are not replayed')
     play.add_argument('--lockstep-timeout', type=float, default=2.0, metavar='S',
                       help='lockstep: wait at most S seconds per answer (default 2)')
     play.set_defaults(func=run_play)
+
+    check = commands.add_parser('replay-check',
+                                help='replay a run into fresh control nodes (lockstep) and '
+                                     'compare their outputs with the recorded ones')
+    check.add_argument('bag', help='bag of a chugo run (control path recorded)')
+    check.add_argument('--controller', default='proposed',
+                       choices=('proposed', 'fixed', 'oracle'),
+                       help='reference model the run used')
+    check.add_argument('--tolerance', type=float, default=1e-9,
+                       help='max abs difference accepted (default 1e-9)')
+    check.add_argument('--output', '-o', default='', metavar='DIR',
+                       help='where to record the live outputs (default: a temp dir)')
+    check.add_argument('--domain', type=int, default=None,
+                       help='ROS domain for the replay (default: pid-salted 110..229)')
+    check.add_argument('--sync', nargs='+', default=['wheel_effort_commands'], metavar='TOPIC',
+                       help='recorded outputs the replay waits for (default '
+                            'wheel_effort_commands, as the simulator does)')
+    check.add_argument('--strict', action='store_true',
+                       help='strictly sequential replay: no input of bag time T before every '
+                            'recorded answer stamped before T has come back')
+    check.set_defaults(func=run_replay_check)
 
     record = commands.add_parser('record', help='record topics into a new bag directory')
     record.add_argument('topics', nargs='*', metavar='TOPIC',
@@ -98,7 +119,7 @@ def run_play(args) -> int:
     if args.topics:
         ros_args += ['-p', f'topics:={_string_array(args.topics)}']
     if args.lockstep:
-        ros_args += ['-p', f'lockstep_topic:={_string_array([args.lockstep])[1:-1]}',
+        ros_args += ['-p', f'lockstep_topics:={_string_array(args.lockstep)}',
                      '-p', f'lockstep_timeout_s:='
                            f'{_finite("--lockstep-timeout", args.lockstep_timeout)!r}']
     for rule in args.remap:
@@ -121,3 +142,19 @@ def run_record(args) -> int:
         ros_args += ['-p', f'topics:={_string_array(args.topics)}']
     from chugo_vehicle.nodes import bag_recorder
     return bag_recorder.main(['chugo-bag-record', *ros_args])
+
+
+def run_replay_check(args) -> int:
+    """Replay a run in lockstep into the control nodes; exit 0 if reproduced within tolerance."""
+    import os
+    from chugo_vehicle.bag.replay_check import format_result, run_replay_check as check
+    domain = args.domain if args.domain is not None else 110 + os.getpid() % 120
+    if not 0 <= domain <= 232:
+        raise ChugoError(f'--domain must be in 0..232, not {domain}')
+    result = check(args.bag, controller=args.controller, output=args.output or None,
+                   domain_id=domain, sync_topics=tuple(args.sync), strict=args.strict)
+    print(format_result(result))
+    ok = result.within(_finite('--tolerance', args.tolerance))
+    print(f'replay {"reproduces" if ok else "does NOT reproduce"} the recording within '
+          f'{args.tolerance:g} (live outputs in {result.output})')
+    return 0 if ok else 1

@@ -56,7 +56,7 @@ class BagPlayer(Node):
             self.get_logger().warning(problem)
         self._known_problems = len(self.reader.problems)
         selected = self._select_topics()
-        self.lockstep_topic = self._lockstep_topic(selected)
+        self.lockstep_topics = self._lockstep_topics(selected)
         self._publishers_by_topic = {}
         for name in selected:
             topic = self.reader.topics[name]
@@ -77,10 +77,10 @@ class BagPlayer(Node):
         self._begin_ns = time.monotonic_ns() + int(self.config.delay_s * 1e9)
         self._done_ns = None
         self.published = 0
-        if self.lockstep_topic is not None:
+        if self.lockstep_topics:
             self._setup_lockstep(wanted)
         self.create_timer(self.config.tick_s,
-                          self.tick if self.lockstep_topic is None else self.tick_lockstep)
+                          self.tick_lockstep if self.lockstep_topics else self.tick)
         self.get_logger().info(
             f'playing {self.reader.path} ({self.reader.message_count} messages, '
             f'{len(selected)} topics) at rate {self.config.rate}'
@@ -101,24 +101,31 @@ class BagPlayer(Node):
         p('delay_s', 0.5, _descriptor('wait before playing, for discovery [s]', (0.0, 60.0)))
         p('tick_s', 0.002, _descriptor('scheduling period [s]', (0.0005, 0.1)))
         p('exit_when_done', True, _descriptor('exit after the last message (unless looping)'))
-        p('lockstep_topic', '', _descriptor('lockstep replay: at each recorded message of this '
-                                            'topic wait for the live one with the same '
-                                            'header stamp (not replayed); empty = timed'))
+        p('lockstep_topics', Parameter.Type.STRING_ARRAY,
+          _descriptor('lockstep replay: at each recorded message of these topics wait for the '
+                      'live one with the same header stamp (they are not replayed); '
+                      'empty = timed replay'))
+        p('lockstep_strict', False,
+          _descriptor('lockstep: publish no input of bag time T before every recorded answer '
+                      'stamped before T has arrived live (a strictly sequential replay)'))
         p('lockstep_timeout_s', 2.0, _descriptor('lockstep: wall time to wait for an answer [s]',
                                                  (0.01, 60.0)))
         value = self.get_parameter
-        try:
-            topics = list(value('topics').value or [])
-        except ParameterUninitializedException:
-            topics = []
+        topics, lockstep_topics = (self._string_array(n) for n in ('topics', 'lockstep_topics'))
         return validate_player(
             bag=value('bag').value, rate=value('rate').value, loop=value('loop').value,
             start_offset_s=value('start_offset_s').value, topics=topics,
             publish_clock=value('publish_clock').value,
             clock_rate_hz=value('clock_rate_hz').value, delay_s=value('delay_s').value,
             tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value,
-            lockstep_topic=value('lockstep_topic').value,
+            lockstep_topics=lockstep_topics, lockstep_strict=value('lockstep_strict').value,
             lockstep_timeout_s=value('lockstep_timeout_s').value)
+
+    def _string_array(self, name: str) -> list[str]:
+        try:
+            return list(self.get_parameter(name).value or [])
+        except ParameterUninitializedException:
+            return []
 
     def _select_topics(self) -> list[str]:
         recorded = set(self.reader.topics)
@@ -141,35 +148,52 @@ class BagPlayer(Node):
                 raise ChugoError(f'topic {name} has no message type in the bag')
         return selected
 
-    def _lockstep_topic(self, selected: list) -> str | None:
-        if not self.config.lockstep_topic:
-            return None
-        topic = resolve_topic(self.config.lockstep_topic, '/')
-        if topic not in self.reader.topics:
-            raise ChugoError(f'lockstep topic {topic} is not in the bag')
-        if topic in selected:
-            selected.remove(topic)  # it is the graph's answer, never replayed
-        return topic
+    def _lockstep_topics(self, selected: list) -> list[str]:
+        topics = []
+        for name in self.config.lockstep_topics:
+            topic = resolve_topic(name, '/')
+            if topic not in self.reader.topics:
+                raise ChugoError(f'lockstep topic {topic} is not in the bag')
+            if topic in selected:
+                selected.remove(topic)  # it is the graph's answer, never replayed
+            topics.append(topic)
+        return topics
 
     def _setup_lockstep(self, wanted: list):
-        topic = self.reader.topics[self.lockstep_topic]
-        self._answers = {}  # live answers by header stamp [ns] -> bytes
-        self.create_subscription(import_message_class(topic.type_name), self.lockstep_topic,
-                                 self._on_answer, to_rclpy(playback_profile(
-                                     topic.offered_qos_profiles)), raw=True)
-        self._cursor = iter(self.reader.messages(wanted + [self.lockstep_topic]))
-        self._waiting = None  # (stamp [ns], wall deadline [ns], recorded bytes)
+        self._answers = {}  # live answers by (topic, header stamp [ns]) -> bytes
+        for name in self.lockstep_topics:
+            topic = self.reader.topics[name]
+
+            def on_answer(data, name=name):
+                self._on_answer(name, data)
+
+            self.create_subscription(import_message_class(topic.type_name), name, on_answer,
+                                     to_rclpy(playback_profile(topic.offered_qos_profiles)),
+                                     raw=True)
+        self._cursor = iter(self.reader.messages(wanted + self.lockstep_topics))
+        self._waiting = None  # (topic, stamp [ns], wall deadline [ns], recorded bytes)
+        self._expected = []  # strict: every recorded answer (stamp [ns], topic, bytes), sorted
+        if self.config.lockstep_strict:
+            for message in self.reader.messages(self.lockstep_topics):
+                try:
+                    self._expected.append((header_stamp_ns(message.data), message.topic,
+                                           message.data))
+                except ChugoError:
+                    continue
+            self._expected.sort()
+            self._expected.reverse()  # pop() from the end = the earliest
         self.lockstep = {'answered': 0, 'identical': 0, 'missed': 0}
         self._last_clock_ns = None
+        self._pending_input = None
 
-    def _on_answer(self, data: bytes):
+    def _on_answer(self, topic: str, data: bytes):
         try:
             stamp = header_stamp_ns(data)
         except ChugoError as exc:
-            self.get_logger().warning(f'lockstep answer without header: {exc}',
+            self.get_logger().warning(f'lockstep answer on {topic} without header: {exc}',
                                       throttle_duration_sec=5.0)
             return
-        self._answers[stamp] = data
+        self._answers[(topic, stamp)] = data
         if len(self._answers) > 10000:
             self._answers.pop(next(iter(self._answers)))
 
@@ -178,22 +202,32 @@ class BagPlayer(Node):
         now = time.monotonic_ns()
         if now < self._begin_ns or self._linger(now):
             return
-        for _ in range(1000):  # bounded, so the answer subscription gets its turn
+        for _ in range(1000):  # bounded, so the answer subscriptions get their turn
             if self._waiting is not None:
-                stamp, deadline, recorded = self._waiting
-                live = self._answers.pop(stamp, None)
+                topic, stamp, deadline, recorded = self._waiting
+                live = self._answers.pop((topic, stamp), None)
                 if live is not None:
                     self.lockstep['answered'] += 1
                     self.lockstep['identical'] += int(live == recorded)
                 elif now > deadline:
                     self.lockstep['missed'] += 1
-                    self.get_logger().warning(f'lockstep: no answer on {self.lockstep_topic} '
+                    self.get_logger().warning(f'lockstep: no answer on {topic} '
                                               f'for stamp {stamp / 1e9:.6f} s',
                                               throttle_duration_sec=2.0)
                 else:
                     return
                 self._waiting = None
-            message = next(self._cursor, None)
+            message = self._pending_input or next(self._cursor, None)
+            self._pending_input = None
+            if message is not None and self.config.lockstep_strict:
+                if message.topic in self.lockstep_topics:
+                    continue  # strict mode waits on the sorted answers instead
+                if self._expected and self._expected[-1][0] < message.log_time_ns:
+                    stamp, topic, recorded = self._expected.pop()
+                    self._waiting = (topic, stamp,
+                                     now + int(self.config.lockstep_timeout_s * 1e9), recorded)
+                    self._pending_input = message
+                    continue
             if message is None:
                 self._report_problems()
                 self.get_logger().info(
@@ -202,13 +236,13 @@ class BagPlayer(Node):
                     f"{self.lockstep['missed']} missed")
                 self._done_ns = now
                 return
-            if message.topic == self.lockstep_topic:
+            if message.topic in self.lockstep_topics:
                 try:
                     stamp = header_stamp_ns(message.data)
                 except ChugoError:
                     continue
-                self._waiting = (stamp, now + int(self.config.lockstep_timeout_s * 1e9),
-                                 message.data)
+                self._waiting = (message.topic, stamp,
+                                 now + int(self.config.lockstep_timeout_s * 1e9), message.data)
                 continue
             if self.clock_publisher is not None and message.log_time_ns != self._last_clock_ns:
                 self.clock_publisher.publish(Clock(clock=_stamp(message.log_time_ns)))

@@ -1,0 +1,135 @@
+"""Lockstep replay check: feed a recorded run's sensor topics back into the control nodes.
+
+The four control nodes are started on a ROS domain of their own (as ``chugo run`` starts
+them, on sim time), a recorder captures their outputs, and ``bag_player`` replays the
+recorded sensor topics in lockstep on ``wheel_effort_commands``: each recorded command is a
+sync point where the player waits for the live command with the same stamp. The live
+``wheel_references`` and ``wheel_effort_commands`` are then compared with the recorded ones,
+sample by sample. No rclpy here: the nodes run as processes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from chugo_vehicle.bag.compare import compare_topic
+from chugo_vehicle.bag.reader import open_bag
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.paths import config_path
+from chugo_vehicle.ros_env import ros_environment
+
+CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
+                 'traction_controller')
+INPUT_TOPICS = ('clock', 'wheel_states', 'analog_inputs', 'cmd_vel', 'robot_description',
+                'sim/body_configuration')
+OUTPUT_TOPICS = ('wheel_references', 'wheel_effort_commands', 'body_configuration',
+                 'passive_joint_states', 'body_tilt', 'odom')
+COMPARED = (('/wheel_references', 'velocity'), ('/wheel_effort_commands', 'effort'))
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """The comparison of every compared topic, and where the live outputs were recorded."""
+
+    comparisons: tuple
+    output: Path
+    player_exit: int
+
+    def within(self, tolerance: float) -> bool:
+        """Return whether every recorded sample was reproduced within ``tolerance``."""
+        return self.player_exit == 0 and all(
+            c.matched > 0 and c.only_reference == 0 and c.max_abs_diff <= tolerance
+            for c in self.comparisons)
+
+
+def _exe(name: str) -> str:
+    path = Path(sys.prefix) / 'bin' / name
+    if not path.exists():
+        raise ChugoError(f'{name} is not installed in {sys.prefix}')
+    return str(path)
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode
+
+
+def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: int = 0,
+                     timeout_s: float = 600.0, answer_timeout_s: float = 2.0,
+                     sync_topics=('wheel_effort_commands',), strict: bool = False,
+                     log=None) -> ReplayResult:
+    """Replay ``bag`` into freshly started control nodes; compare their outputs."""
+    reference = open_bag(bag)
+    missing = [t for t, _ in COMPARED if t not in reference.topics]
+    if missing or '/wheel_states' not in reference.topics:
+        raise ChugoError(f'{bag} lacks {", ".join(missing or ["/wheel_states"])}: '
+                         'record the control path to replay it')
+    inputs = [t for t in INPUT_TOPICS if f'/{t}' in reference.topics]
+    output = Path(output) if output else Path(tempfile.mkdtemp(prefix='replay_')) / 'live'
+    env = ros_environment(domain_id)
+    params = str(config_path('controller.yaml'))
+    sink = log if log is not None else subprocess.DEVNULL
+    procs = []
+
+    def start(name, *args):
+        procs.append(subprocess.Popen([_exe(name), *args], env=env, stdout=sink,
+                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                      start_new_session=True))
+        return procs[-1]
+
+    player_exit = 1
+    try:
+        for name in CONTROL_NODES:
+            extra = ['-p', f'model:={controller}'] if name == 'reference_generator' else []
+            start(name, '--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
+                  *extra)
+        recorder = start('bag_recorder', '--ros-args', '-p', f'output:={output}',
+                         '-p', f'topics:=[{", ".join(OUTPUT_TOPICS)}]',
+                         '-p', 'use_sim_time:=true')
+        player = start('bag_player', '--ros-args', '-p', f'bag:={Path(bag).resolve()}',
+                       '-p', f'topics:=[{", ".join(inputs)}]',
+                       '-p', f'lockstep_topics:=[{", ".join(sync_topics)}]',
+                       '-p', f'lockstep_strict:={str(bool(strict)).lower()}',
+                       '-p', f'lockstep_timeout_s:={float(answer_timeout_s)!r}',
+                       '-p', 'delay_s:=4.0')
+        deadline = time.monotonic() + timeout_s
+        while player.poll() is None:
+            if time.monotonic() > deadline:
+                raise ChugoError(f'replay did not finish within {timeout_s:g} s')
+            dead = [p.args[0] for p in procs if p.poll() is not None and p is not player]
+            if dead:
+                raise ChugoError(f'process(es) exited during the replay: {dead}')
+            time.sleep(0.1)
+        player_exit = player.returncode
+        time.sleep(0.5)
+        if _stop(recorder) != 0:
+            raise ChugoError('the recorder of the live outputs failed')
+    finally:
+        for proc in procs:
+            _stop(proc)
+    live = open_bag(output)
+    comparisons = tuple(compare_topic(reference, live, topic, field)
+                        for topic, field in COMPARED)
+    return ReplayResult(comparisons=comparisons, output=output, player_exit=player_exit)
+
+
+def format_result(result: ReplayResult) -> str:
+    """Return a Markdown table of the comparison."""
+    lines = ['| topic | field | matched | missing in replay | extra in replay | '
+             'identical | max abs diff |', '|---|---|---|---|---|---|---|']
+    for c in result.comparisons:
+        lines.append(f'| {c.topic} | {c.field} | {c.matched} | {c.only_reference} | '
+                     f'{c.only_candidate} | {c.identical} | {c.max_abs_diff:.3g} |')
+    return '\n'.join(lines)
