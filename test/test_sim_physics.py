@@ -29,7 +29,7 @@ def test_holonomic_on_flat_floor(prototype, twist, axis):
             truth = sample.truth
             rows.append((sample.t_s, *truth.base_position_m[:2], truth.yaw_rad))
     rows = np.array(rows)
-    steady = rows[rows[:, 0] >= 2.0]
+    steady = rows[rows[:, 0] >= 2.0]            # after 2 s: steady state
     t, x, y, yaw = steady.T
     yaw = np.unwrap(yaw)
     dt = t[-1] - t[0]
@@ -39,10 +39,10 @@ def test_holonomic_on_flat_floor(prototype, twist, axis):
                          (-np.sin(heading) * dx + np.cos(heading) * dy) / dt,
                          (yaw[-1] - yaw[0]) / dt])
     assert achieved[axis] == pytest.approx(twist[axis], rel=0.05)
-    others = [i for i in range(3) if i != axis]
-    scale = 0.3 if axis == 2 else 1.0          # rad/s against m/s: lever of 0.3 m
-    assert np.all(np.abs(achieved[others]) * np.array([1.0 if i < 2 else scale for i in others])
-                  < 0.05 * abs(twist[axis]) * (1.0 if axis < 2 else 0.3) + 0.005)
+    lever = np.array([1.0, 1.0, 0.3])            # θ̇ as the speed [m/s] at 0.3 m
+    cross = np.abs(achieved) * lever
+    cross[axis] = 0.0
+    assert np.all(cross < 0.05 * abs(twist[axis]) * lever[axis] + 0.005), achieved
 
 
 def _trajectory(prototype, seed, steps=150):
