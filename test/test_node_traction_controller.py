@@ -11,6 +11,14 @@ pytestmark = pytest.mark.ros
 WHEELS = [f'wheel_{i}' for i in range(1, 8)]
 
 
+def _gains(repo_root):
+    """Return (kp, ki) of config/controller.yaml."""
+    import yaml
+    doc = yaml.safe_load((repo_root / 'config' / 'controller.yaml').read_text())
+    params = doc['traction_controller']['ros__parameters']
+    return params['kp'], params['ki']
+
+
 @pytest.fixture
 def controller(ros_context, node_process, repo_root):
     """Start traction_controller with the project's config; yield a wired probe."""
@@ -55,9 +63,10 @@ def _step(probe, t, ref, omega):
     return _answer(probe, t)
 
 
-def test_answers_each_sample_with_its_stamp_and_eq17(controller, prototype):
+def test_answers_each_sample_with_its_stamp_and_eq17(controller, prototype, repo_root):
     from chugo_vehicle.core.pid import PidGains, WheelPid
-    gains = PidGains(kp=1.0, ki=10.0, kd=0.0, torque_max_nm=prototype.motor.torque_limit_nm)
+    kp, ki = _gains(repo_root)
+    gains = PidGains(kp=kp, ki=ki, kd=0.0, torque_max_nm=prototype.motor.torque_limit_nm)
     core = WheelPid(7, gains)
     ref = np.array([1.0, 0.0, -1.0, 1.0, 1.0, 0.0, -1.0])
     for k in range(1, 6):
@@ -70,14 +79,17 @@ def test_answers_each_sample_with_its_stamp_and_eq17(controller, prototype):
         np.testing.assert_allclose(answer.effort, expected, atol=1e-9)
 
 
-def test_common_saturation_keeps_direction(controller, prototype):
+def test_common_saturation_keeps_direction(controller, prototype, repo_root):
     tau_max = prototype.motor.torque_limit_nm
-    ref = np.array([30.0, 0.0, -30.0, 20.0, 10.0, 5.0, -30.0])   # huge errors
+    kp, ki = _gains(repo_root)
+    ref = np.array([150.0, 0.0, -150.0, 100.0, 50.0, 25.0, -150.0])   # huge errors
+    raw = kp * ref + ki * ref * 0.01                                 # eq. (17), first period
+    assert np.max(np.abs(raw)) > tau_max
     answer = _step(controller, 20.01, ref, np.zeros(7))
     effort = np.array(answer.effort)
     assert np.max(np.abs(effort)) == pytest.approx(tau_max)        # τmax reached, never passed
-    c = tau_max / np.max(np.abs(1.0 * ref + 10.0 * ref * 0.01))
-    np.testing.assert_allclose(effort, c * (1.0 * ref + 10.0 * ref * 0.01), atol=1e-9)
+    c = tau_max / np.max(np.abs(raw))
+    np.testing.assert_allclose(effort, c * raw, atol=1e-9)
 
 
 def test_missing_or_stale_reference_gives_zero_torque(controller):

@@ -226,8 +226,8 @@ def reference_settings(values: Mapping[str, Any]) -> ReferenceSettings:
 def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
     """Return the traction_controller parameters (τmax capped by the motor's limit)."""
     return [
-        ParamSpec('kp', 1.0, 'proportional gain of eq. (17) [N·m/(rad/s)]', 0.0, 100.0),
-        ParamSpec('ki', 10.0, 'integral gain of eq. (17) [N·m/rad]', 0.0, 1000.0),
+        ParamSpec('kp', 0.3, 'proportional gain of eq. (17) [N·m/(rad/s)]', 0.0, 100.0),
+        ParamSpec('ki', 3.0, 'integral gain of eq. (17) [N·m/rad]', 0.0, 1000.0),
         ParamSpec('kd', 0.0, 'derivative gain of eq. (17), on the filtered measurement '
                   '[N·m·s/(rad/s)]', 0.0, 10.0),
         ParamSpec('derivative_filter_s', 0.02, 'time constant of the measurement filter '
