@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+from estimator_scenes import axle_path_slope, axle_path_step, Scene
 import numpy as np
 import pytest
 
@@ -10,7 +11,6 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
 from chugo_vehicle.core.kinematics import BodyConfiguration, ReferenceModel
 from chugo_vehicle.core.sensors import AngleFilter
-from estimator_scenes import axle_path_slope, axle_path_step, Scene
 
 GROUPS = ('rear', 'middle', 'front')
 

@@ -10,9 +10,8 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from conftest import SESSION_DOMAIN_ID
+import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

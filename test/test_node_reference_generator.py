@@ -35,7 +35,7 @@ def _start(ros_context, node_process, repo_root, *overrides):
 
 @pytest.fixture
 def generator(ros_context, node_process, repo_root):
-    """Start reference_generator (model proposed)."""
+    """Start the reference generator with the proposed model."""
     probe = _start(ros_context, node_process, repo_root)
     yield probe
     probe.close()

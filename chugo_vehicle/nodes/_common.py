@@ -199,7 +199,7 @@ class Diagnostics:
         now = time.monotonic()
         span = max(now - self._last, 1e-6)
         self._rates = {k: v / span for k, v in self._rate_counts.items()}
-        self._rate_counts = {k: 0 for k in self._rate_counts}
+        self._rate_counts = dict.fromkeys(self._rate_counts, 0)
         self._last = now
         level, message = self.level, self.message
         if self._drops_in_period and level == OK:
