@@ -51,7 +51,8 @@ def _listen(node, topic, msg_type, qos=10):
 
 
 def _play(node_process, spin, bag_path, *params, remap=()):
-    args = ['--ros-args', '-p', f'bag:={bag_path}', '-p', 'delay_s:=1.0', *params]
+    args = ['--ros-args', '-p', f'bag:={bag_path}', '-p', 'delay_s:=1.0',
+            '-p', 'min_subscribers:=1', *params]
     for rule in remap:
         args += ['-r', rule]
     player = node_process('bag_player', *args)
@@ -69,7 +70,8 @@ def test_plays_bytes_with_original_timing_and_latched_qos(bag, node_process, pro
     node, spin = probe_node
     received = _listen(node, 'wheel_states', JointState)
     player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
-                          '-p', 'delay_s:=1.0', '-p', 'exit_when_done:=false')
+                          '-p', 'delay_s:=1.0', '-p', 'exit_when_done:=false',
+                          '-p', 'min_subscribers:=1')
     assert wait_for(lambda: len(received) >= COUNT, timeout=20, spin=spin), player.proc.stderr
     # A subscriber that joins after the description was played still gets it (transient local).
     late = _listen(node, 'robot_description', String,
@@ -119,7 +121,8 @@ def test_loop_replays_again(bag, node_process, probe_node):
     node, spin = probe_node
     received = _listen(node, 'wheel_states', JointState)
     player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
-                          '-p', 'loop:=true', '-p', 'rate:=4.0', '-p', 'delay_s:=1.0')
+                          '-p', 'loop:=true', '-p', 'rate:=4.0', '-p', 'delay_s:=1.0',
+                          '-p', 'min_subscribers:=1', '-p', 'topics:=[wheel_states]')
     assert wait_for(lambda: len(received) >= 2 * COUNT + 5, timeout=20, spin=spin)
     code, _, err = player.stop()
     assert code == 0, err
@@ -181,6 +184,7 @@ def test_lockstep_waits_for_each_answer(tmp_path, node_process, probe_node):
 
     player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
                           '-p', 'delay_s:=1.0', '-p', 'topics:=[wheel_states]',
+                          '-p', 'min_subscribers:=1',
                           '-p', 'lockstep_topics:=[wheel_effort_commands]')
     assert wait_for(lambda: player.proc.poll() is not None, timeout=30, spin=answer_due)
     code, _, err = player.stop()

@@ -12,7 +12,7 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
@@ -34,11 +34,14 @@ from chugo_vehicle.nodes._main import run_node
 LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
 
 
-def _descriptor(description: str, float_range=None) -> ParameterDescriptor:
+def _descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
     descriptor = ParameterDescriptor(description=description)
     if float_range is not None:
         descriptor.floating_point_range = [FloatingPointRange(
             from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(int_range[0]), to_value=int(int_range[1]), step=0)]
     return descriptor
 
 
@@ -75,6 +78,9 @@ class BagPlayer(Node):
                                  start_offset_ns=int(self.config.start_offset_s * 1e9),
                                  loop=self.config.loop)
         self._begin_ns = time.monotonic_ns() + int(self.config.delay_s * 1e9)
+        self._min_subscribers = int(self.get_parameter('min_subscribers').value)
+        self._volatile = [name for name in selected if playback_profile(
+            self.reader.topics[name].offered_qos_profiles).durability != 'transient_local']
         self._done_ns = None
         self.published = 0
         if self.lockstep_topics:
@@ -99,6 +105,9 @@ class BagPlayer(Node):
                                               'clock topic is then not replayed)'))
         p('clock_rate_hz', 100.0, _descriptor('clock publishing rate [Hz]', (1.0, 1000.0)))
         p('delay_s', 0.5, _descriptor('wait before playing, for discovery [s]', (0.0, 60.0)))
+        p('min_subscribers', 0, _descriptor(
+            'after delay_s, also wait (at most 30 s) until every volatile topic has this many '
+            'matched subscribers', int_range=(0, 100)))
         p('tick_s', 0.002, _descriptor('scheduling period [s]', (0.0005, 0.1)))
         p('exit_when_done', True, _descriptor('exit after the last message (unless looping)'))
         p('lockstep_topics', Parameter.Type.STRING_ARRAY,
@@ -200,7 +209,7 @@ class BagPlayer(Node):
     def tick_lockstep(self):
         """Publish in bag order, pausing at each recorded answer until the live one arrives."""
         now = time.monotonic_ns()
-        if now < self._begin_ns or self._linger(now):
+        if not self._started(now) or self._linger(now):
             return
         for _ in range(1000):  # bounded, so the answer subscriptions get their turn
             if self._waiting is not None:
@@ -250,6 +259,16 @@ class BagPlayer(Node):
             self._publishers_by_topic[message.topic].publish(message.data)
             self.published += 1
 
+    def _started(self, now: int) -> bool:
+        if now < self._begin_ns:
+            return False
+        if self._min_subscribers and now < self._begin_ns + 30e9:
+            if any(self._publishers_by_topic[name].get_subscription_count() <
+                   self._min_subscribers for name in self._volatile):
+                return False
+        self._min_subscribers = 0  # checked once: playback has started
+        return True
+
     def _linger(self, now: int) -> bool:
         if self._done_ns is None:
             return False
@@ -266,7 +285,7 @@ class BagPlayer(Node):
     def tick(self):
         """Publish every message that is due, and the clock."""
         now = time.monotonic_ns()
-        if now < self._begin_ns or self._linger(now):
+        if not self._started(now) or self._linger(now):
             return
         for message in self.playback.due(now):
             self._publishers_by_topic[message.topic].publish(message.data)
