@@ -29,21 +29,24 @@ def measure(vehicle, wheel_model: str, physics_rate_hz: float, sim_seconds: floa
     """Return the real-time factor statistics of one configuration."""
     config = load_sim_config(profile='paper_mu04', wheel_model=wheel_model,
                              physics_rate_hz=physics_rate_hz)
-    factors = []
+    factors, cpu_factors = [], []
     torque = np.array([w.sign * w.drive[0] * 0.8 for w in vehicle.wheels])
     for _ in range(repeats):
         with VehicleSimulator(vehicle, config, load_scenario('step'), seed=0) as sim:
             sim.apply_torques(torque)
             steps = int(round(sim_seconds / sim.control_period_s))
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             for _ in range(steps):
                 sim.step()
             wall = time.perf_counter() - start
+            cpu = time.process_time() - cpu_start
             factors.append(sim_seconds / wall)
+            cpu_factors.append(sim_seconds / cpu)
     return {'wheel_model': wheel_model, 'physics_rate_hz': physics_rate_hz,
             'control_rate_hz': config.control_rate_hz, 'sim_seconds': sim_seconds,
             'repeats': repeats, 'rtf_median': float(np.median(factors)),
-            'rtf_min': float(np.min(factors)), 'rtf_max': float(np.max(factors))}
+            'rtf_min': float(np.min(factors)), 'rtf_max': float(np.max(factors)),
+            'rtf_cpu_median': float(np.median(cpu_factors))}
 
 
 def main(argv=None) -> int:
@@ -66,11 +69,14 @@ def main(argv=None) -> int:
              f'{os.cpu_count()} CPUs, 1-min load average {load:.2f} at the start; '
              f'{args.repeats} runs of {args.seconds:g} s simulated each, control 100 Hz, '
              'PyBullet DIRECT.', '',
-             '| wheel model | physics [Hz] | RTF median | min | max |', '|---|---|---|---|---|']
+             'RTF = simulated time / wall time; "per CPU s" = simulated time / process CPU '
+             'time (less sensitive to other jobs on the machine).', '',
+             '| wheel model | physics [Hz] | RTF median | min | max | per CPU s |',
+             '|---|---|---|---|---|---|']
     for row in rows:
         lines.append(f'| {row["wheel_model"]} | {row["physics_rate_hz"]:g} | '
                      f'{row["rtf_median"]:.1f} | {row["rtf_min"]:.1f} | '
-                     f'{row["rtf_max"]:.1f} |')
+                     f'{row["rtf_max"]:.1f} | {row["rtf_cpu_median"]:.1f} |')
     (RESULTS / 'sim_bench.md').write_text('\n'.join(lines) + '\n')
     print('\n'.join(lines))
     return 0
