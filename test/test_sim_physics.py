@@ -101,4 +101,15 @@ def test_slope_at_paper_friction_with_the_rear_mass_moved_back(prototype):
         assert prototype.links['rear'].com_m[0] == pytest.approx(-0.2)     # caller's intact
         trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
     assert trace.status.state is RunState.SUCCESS, trace.status.text
-    assert trace.arrays()['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02
+    a = trace.arrays()
+    assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02
+    # Ground truth sees the 45° ramp under every group in turn.
+    for group in (2, 3, 4):
+        assert a['configuration'][:, group].max() == pytest.approx(np.pi / 4, abs=0.05)
+    # The I/O card's volts follow the nominal transfer of the true angles (noise, 12 bits).
+    theta_a = (a['analog_v'][:, 0] - 2.5) / 2.0
+    pitch = (a['analog_v'][:, 2] - 2.5) / 2.0
+    assert np.max(np.abs(theta_a - a['configuration'][:, 0])) < 0.01
+    assert np.max(np.abs(pitch - a['pitch_rep103'])) < 0.015
+    np.testing.assert_allclose(pitch, -a['configuration'][:, 1], atol=0.015)   # = −θb
+    assert a['configuration'][:, 1].max() > 0.1          # the rear body did tilt nose-up

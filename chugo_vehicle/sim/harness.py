@@ -79,6 +79,8 @@ class RunTrace:
     axle_speed_mps: list = field(default_factory=list)
     saturation_c: list = field(default_factory=list)
     body_contact_n: list = field(default_factory=list)
+    analog_v: list = field(default_factory=list)
+    pitch_rep103: list = field(default_factory=list)
 
     def arrays(self) -> dict:
         """Return every column as a numpy array."""
@@ -107,6 +109,8 @@ def run_closed_loop(sim: VehicleSimulator, model: ReferenceModel = ReferenceMode
             out.axle_speed_mps.append(truth.axle_speed_mps)
             out.saturation_c.append(tracker.last_c)
             out.body_contact_n.append(truth.body_contact_force_n)
+            out.analog_v.append(sample.analog_v)
+            out.pitch_rep103.append(truth.pitch_rep103)
         sample = sim.step()
         steps += 1
     out.status = sim.status
