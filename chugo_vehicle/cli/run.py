@@ -231,6 +231,14 @@ class _Watcher:
             (float(v) for v in command)
         self._publish_cmd = publish_cmd
         self._last_cmd = 0.0
+        # Estimator error against the simulator's ground truth, matched by stamp.
+        from sensor_msgs.msg import JointState
+        self._estimates = {}
+        self.alpha_errors = []          # (|Δα_rear|, |Δα_middle|, |Δα_front|) [rad]
+        self.node.create_subscription(JointState, 'body_configuration',
+                                      lambda m: self._on_configuration(m, False), qos)
+        self.node.create_subscription(JointState, 'sim/body_configuration',
+                                      lambda m: self._on_configuration(m, True), qos)
         # The driver keeps the heading it started with (as sim/harness.py's tracker does):
         # it looks at the vehicle (sim/odom), it is not part of the controller under test.
         self._heading_gain = heading_gain if command[2] == 0.0 else 0.0
@@ -239,6 +247,35 @@ class _Watcher:
         if self._heading_gain > 0.0:
             from nav_msgs.msg import Odometry
             self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+
+    def _on_configuration(self, msg, truth: bool) -> None:
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        names = list(msg.name)
+        try:
+            values = [msg.position[names.index(n)] for n in
+                      ('alpha_rear', 'alpha_middle', 'alpha_front')]
+        except (ValueError, IndexError):
+            return
+        other = self._estimates.pop(key, None)
+        if other is None:
+            self._estimates[key] = (truth, values)
+            if len(self._estimates) > 200:
+                self._estimates.pop(next(iter(self._estimates)))
+        elif other[0] != truth:
+            self.alpha_errors.append([abs(a - b) for a, b in zip(values, other[1])])
+
+    def alpha_error_summary(self) -> dict | None:
+        """Return mean / p95 / max |α̂ − α| per group [deg] over the matched samples."""
+        if not self.alpha_errors:
+            return None
+        import numpy as np
+        err = np.degrees(np.array(self.alpha_errors))
+        return {'samples': int(err.shape[0]),
+                **{f'{stat}_deg': dict(zip(('rear', 'middle', 'front'),
+                                           (round(float(v), 2) for v in values)))
+                   for stat, values in (('mean', err.mean(axis=0)),
+                                        ('p95', np.percentile(err, 95, axis=0)),
+                                        ('max', err.max(axis=0)))}}
 
     def _on_odom(self, msg) -> None:
         o = msg.pose.pose.orientation
@@ -350,6 +387,7 @@ def run(args) -> int:
                            'profile', 'wheel_mu', 'steps')})
         if summary.get('profile') is None:
             summary['profile'] = args.profile
+        summary['alpha_error'] = watcher.alpha_error_summary()
     except (KeyboardInterrupt, _Stop):
         summary.update(outcome='interrupted', reason='interrupted')
         code = 130
