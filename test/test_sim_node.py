@@ -122,8 +122,22 @@ def test_vehicle_sim_node_lockstep(ros_context, node_process):
         stamp = last.header.stamp
         assert wait_for(lambda: got['wheels'][-1].header.stamp != stamp, 5.0, spin)
         assert got['wheels'][-1].effort[0] == pytest.approx(10.0)
+        # An answer to an old sample does not advance it (counted as stale).
+        old = got['wheels'][-2]
+        before = len(got['wheels'])
+        answer(old, [0.0] * 7)
+        wait_for(lambda: False, 0.1, spin)
+        assert len(got['wheels']) == before
+        for _ in range(12):                   # the status goes out every 10th sample
+            last = got['wheels'][-1]
+            answer(last, [0.0] * 7)
+            assert wait_for(lambda: got['wheels'][-1].header.stamp != last.header.stamp, 5.0,
+                            spin)
+        assert wait_for(lambda: len(got['status']) > 1, 5.0, spin)
         values = {kv.key: kv.value for kv in got['status'][-1].values}
         assert int(values['missed_cycles']) >= 1          # before we answered
+        assert int(values['rejected_commands']) >= 3
+        assert int(values['stale_commands']) >= 1
         assert proc.proc.poll() is None
     finally:
         executor.shutdown()

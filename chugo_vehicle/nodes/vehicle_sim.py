@@ -176,6 +176,7 @@ def _make_node_class():
             self.sim = build_simulator(self.params)
             self.missed_cycles = 0
             self.rejected_commands = 0
+            self.stale_commands = 0       # valid, but answering an older sample
             self._ended_published = False
             reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -243,7 +244,8 @@ def _make_node_class():
                 self.sim.apply_torques(tau)
                 return
             if stamp_ns != self.sim.sample().stamp_ns or self.sim.status.ended:
-                return      # a late answer to an older sample: the timeout handled it
+                self.stale_commands += 1     # a late answer: the timeout handled its sample
+                return
             self.sim.apply_torques(tau)
             self._advance()
 
@@ -309,6 +311,7 @@ def _make_node_class():
                       'progress_m': f'{status.progress_m:.4f}', 'steps': str(sample.step),
                       'missed_cycles': str(self.missed_cycles),
                       'rejected_commands': str(self.rejected_commands),
+                      'stale_commands': str(self.stale_commands),
                       'wheel_mu': f'{self.sim.config.wheel_mu:g}'}
             msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
             self._status_pub.publish(msg)
