@@ -184,13 +184,25 @@ class BagRecorder(Node):
                                    for name, t in self.writer.topics.items())
                 print(f'bag_recorder: wrote {self.writer.message_count} messages to '
                       f'{self.writer.directory} ({counts or "no topics"})', file=sys.stderr)
+        except ChugoError as exc:
+            self.failure = exc
+            print(f'error: {exc}', file=sys.stderr)
         finally:
             super().destroy_node()
 
 
 def main(args=None) -> int:
-    """Run the recorder until Ctrl-C or SIGTERM."""
-    return run_node(BagRecorder, args=args)
+    """Run the recorder until Ctrl-C or SIGTERM; exit 1 if the bag could not be written."""
+    recorders = []
+
+    def factory() -> BagRecorder:
+        recorders.append(BagRecorder())
+        return recorders[-1]
+
+    code = run_node(factory, args=args)
+    if code == 0 and recorders and recorders[0].failure is not None:
+        return 1
+    return code
 
 
 if __name__ == '__main__':
