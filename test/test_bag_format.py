@@ -262,6 +262,7 @@ def test_bag_package_imports_without_ros():
         sys.meta_path.insert(0, Block())
         import chugo_vehicle.bag.writer, chugo_vehicle.bag.reader, chugo_vehicle.bag.info
         import chugo_vehicle.bag.playback, chugo_vehicle.bag.config, chugo_vehicle.bag.topics
+        import chugo_vehicle.bag.compare, chugo_vehicle.bag.replay_check, chugo_vehicle.bag.cdr
         import chugo_vehicle.cli.bag
         print('ok')
         """)
