@@ -269,3 +269,32 @@ def test_bag_package_imports_without_ros():
     out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == 'ok'
+
+
+def test_header_stamp_and_sample_comparison(tmp_path):
+    """Stamps are read from CDR bytes; two bags compare sample by sample on them."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from chugo_vehicle.bag.cdr import header_stamp_ns
+    from chugo_vehicle.bag.compare import compare_topic
+
+    def write(directory, offset):
+        with BagWriter(directory) as writer:
+            writer.add_topic('/wheel_effort_commands', 'sensor_msgs/msg/JointState')
+            for i in range(10):
+                msg = JointState(name=['wheel_1'], effort=[i + (offset if i == 7 else 0.0)])
+                msg.header.stamp.sec, msg.header.stamp.nanosec = 3, i * 10_000_000
+                data = serialize_message(msg)
+                assert header_stamp_ns(data) == 3_000_000_000 + i * 10_000_000
+                if not (offset and i == 9):  # the candidate misses one sample
+                    writer.write('/wheel_effort_commands', data, i)
+        return open_bag(directory)
+
+    reference, candidate = write(tmp_path / 'a', 0.0), write(tmp_path / 'b', 0.25)
+    same = compare_topic(reference, reference, '/wheel_effort_commands', 'effort')
+    assert (same.matched, same.identical, same.max_abs_diff) == (10, 10, 0.0)
+    diff = compare_topic(reference, candidate, '/wheel_effort_commands', 'effort')
+    assert (diff.matched, diff.only_reference, diff.identical) == (9, 1, 8)
+    assert diff.max_abs_diff == pytest.approx(0.25)
+    with pytest.raises(ChugoError):
+        header_stamp_ns(b'\x00\x01\x00')
