@@ -220,3 +220,20 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
     assert result['outcome'] in ('success', 'failure', 'timeout')
     assert int(result['rejected_commands']) == 0       # nothing malformed reached the sim
     assert _tagged_processes(tag) == []
+
+
+@pytest.mark.parametrize('args,why', [
+    (['moon'], 'unknown scenario'),
+    (['flat', '--height', '0.1'], '--height applies'),
+    (['step', '--angle', '30'], '--angle applies'),
+    (['slope', '--angle', '95'], '--angle must be'),
+    (['step', '--height', '-1'], '--height must be'),
+    (['step', '--seed', '-3'], '--seed must be'),
+])
+def test_bad_arguments_give_one_line_and_a_nonzero_exit(args, why):
+    proc = subprocess.run(_chugo(*args), env=_chugo_env('args'), capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and why in lines[0], proc.stderr
+    assert 'Traceback' not in proc.stderr

@@ -14,7 +14,7 @@ NAMES = ['theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front']
 
 def _start(ros_context, node_process, repo_root, *overrides):
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import Twist, TwistStamped
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
     args = ['--ros-args', '--params-file', str(repo_root / 'config' / 'controller.yaml')]
@@ -22,7 +22,8 @@ def _start(ros_context, node_process, repo_root, *overrides):
         args += ['-p', o]
     node_process('reference_generator', *args)
     probe = Probe(ros_context)
-    probe.publisher(Twist, 'cmd_vel')
+    stamped = 'use_stamped_cmd_vel:=true' in overrides
+    probe.publisher(TwistStamped if stamped else Twist, 'cmd_vel')
     probe.publisher(JointState, 'body_configuration')
     probe.publisher(JointState, 'sim/body_configuration')
     probe.collect(JointState, 'wheel_references')
@@ -133,5 +134,23 @@ def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_r
         assert _reference_for(probe, 8.01, [0.0] * 5, timeout=0.5) is None
         assert _reference_for(probe, 8.02, [0.0] * 5, topic='sim/body_configuration') \
             is not None
+    finally:
+        probe.close()
+
+
+def test_twist_stamped_and_limits(ros_context, node_process, repo_root, prototype):
+    from geometry_msgs.msg import TwistStamped
+    from chugo_vehicle.core.kinematics import Kinematics
+    probe = _start(ros_context, node_process, repo_root, 'use_stamped_cmd_vel:=true',
+                   'max_linear_velocity_mps:=0.1')
+    try:
+        pub = probe.publisher(TwistStamped, 'cmd_vel')
+        msg = TwistStamped()
+        msg.twist.linear.x = 0.25
+        pub.publish(msg)
+        probe.spin(0.1)
+        answer = _reference_for(probe, 9.0, [0.0] * 5)
+        limited, _ = Kinematics(prototype).wheel_references([0.1, 0.0, 0.0])
+        np.testing.assert_allclose(answer.velocity, limited, atol=1e-9)    # clamped to 0.1
     finally:
         probe.close()
