@@ -94,6 +94,26 @@ def test_bag_without_metadata_yaml_is_recovered_with_a_warning(good_bag, tmp_pat
     assert 'Count: 200' in result.stdout
 
 
+def test_reindex_makes_a_truncated_bag_clean(good_bag, tmp_path):
+    """Reindex keeps every readable message; the result opens in rosbags."""
+    from rosbags.highlevel import AnyReader
+    directory = tmp_path / 'cut'
+    directory.mkdir()
+    whole = (good_bag / 'good_0.mcap').read_bytes()
+    (directory / 'good_0.mcap').write_bytes(whole[:len(whole) * 2 // 3])
+    before = _chugo('bag', 'info', str(directory))
+    readable = int(before.stdout.split('Messages:')[1].split()[0])
+    result = _chugo('bag', 'reindex', str(directory))
+    assert result.returncode == 0, result.stderr
+    assert f'{readable} messages kept' in result.stdout
+    assert (directory / 'good_0.mcap.unclosed').is_file()
+    after = _chugo('bag', 'info', str(directory))
+    assert after.returncode == 0 and 'Closed cleanly:    yes' in after.stdout
+    with AnyReader([directory]) as reader:
+        assert sum(1 for _ in reader.messages()) == readable
+    _one_error_line(_chugo('bag', 'reindex', str(directory)), 'nothing to reindex')
+
+
 def test_broken_metadata_yaml(good_bag, tmp_path):
     """Invalid YAML or a missing key in metadata.yaml is named in one line."""
     directory = tmp_path / 'badmeta'

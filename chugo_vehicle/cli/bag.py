@@ -44,6 +44,12 @@ def add_parser(subparsers) -> None:
                       help='lockstep: wait at most S seconds per answer (default 2)')
     play.set_defaults(func=run_play)
 
+    reindex = commands.add_parser('reindex',
+                                  help='rewrite a bag that was not closed cleanly (summary, '
+                                       'metadata.yaml); keeps the original as .unclosed')
+    reindex.add_argument('bag', help='bag directory')
+    reindex.set_defaults(func=run_reindex)
+
     check = commands.add_parser('replay-check',
                                 help='replay a run into fresh control nodes (lockstep) and '
                                      'compare their outputs with the recorded ones')
@@ -90,6 +96,14 @@ def run_info(args) -> int:
     for problem in dict.fromkeys(reader.problems):
         print(f'chugo: warning: {problem}', file=sys.stderr)
     return 0 if reader.closed_cleanly else 1
+
+
+def run_reindex(args) -> int:
+    """Rewrite an unclosed or truncated bag into a clean one."""
+    from chugo_vehicle.bag.reindex import reindex
+    directory, count = reindex(args.bag)
+    print(f'reindexed {directory}: {count} messages kept')
+    return 0
 
 
 def _string_array(values) -> str:
