@@ -33,7 +33,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 demo: $(STAMP)
-	$(BIN)/chugo kinematics $(DEMO_ARGS)
+	$(BIN)/chugo experiment --name demo $(DEMO_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/kinematics_bench.py

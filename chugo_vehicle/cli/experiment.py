@@ -3,7 +3,8 @@
 Simulation (1), the 45° slope 0.09 m high, and simulation (2), the 0.09 m step, are each run
 with the ``fixed``, ``proposed`` and ``oracle`` references (same PID, gains, limits and
 seed), every run through the full node graph (``chugo run``) and recorded as a bag; then a
-step-height sweep finds the highest step each mode climbs, by bisection to ±2 mm. The report,
+step-height sweep finds the highest step the fixed and proposed modes climb (``--sweep-modes``),
+by bisection to ±2 mm. The report,
 plots and figures go to ``runs/<name>/``.
 """
 from __future__ import annotations
@@ -73,11 +74,15 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--runs-dir', default='runs', help='parent directory of the output')
     parser.add_argument('--modes', default=','.join(MODES),
                         help='comma-separated reference models')
-    parser.add_argument('--profile', default=None,
-                        help='simulator friction/geometry profile (config/sim.yaml)')
+    parser.add_argument('--profile', default='climbing',
+                        help='simulator friction/geometry profile of config/sim.yaml '
+                        '(default climbing: mu 0.8, the smallest at which the model climbs '
+                        'the 0.09 m step; docs/vehicle_model.md)')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-sweep', action='store_true', help='skip the step-height sweep')
-    parser.add_argument('--sweep-range', type=float, nargs=2, default=(0.06, 0.16),
+    parser.add_argument('--sweep-modes', default='fixed,proposed',
+                        help='reference models whose step-height limit is bisected')
+    parser.add_argument('--sweep-range', type=float, nargs=2, default=(0.07, 0.15),
                         metavar=('LOW', 'HIGH'), help='bracket of the sweep [m]')
     parser.add_argument('--sweep-tolerance', type=float, default=0.004,
                         help='final bracket width [m] (0.004 = ±2 mm)')
@@ -161,7 +166,11 @@ def run(args) -> int:
     (out / 'bags').mkdir(parents=True, exist_ok=True)
     vehicle = load_vehicle(config_path('vehicle.yaml'))
     started = time.monotonic()
-    sweep_runs = 0 if args.no_sweep else len(modes) * 7
+    sweep_modes = [] if args.no_sweep else \
+        [m.strip() for m in args.sweep_modes.split(',') if m.strip()]
+    if set(sweep_modes) - set(MODES):
+        raise ChugoError(f'unknown sweep mode(s) {sorted(set(sweep_modes) - set(MODES))}')
+    sweep_runs = len(sweep_modes) * 7
     progress = Progress(total=2 * len(modes) + sweep_runs)
     evaluations, recorded, outcomes = {}, {}, {}
     for scenario in ('slope', 'step'):
@@ -178,9 +187,8 @@ def run(args) -> int:
             recorded[(scenario, mode)] = run_data
             evaluations[(scenario, mode)] = evaluate(run_data.series, t_start=0.5)
     sweep = {}
-    if not args.no_sweep:
-        for mode in modes:
-            sweep[mode] = sweep_mode(mode, args, progress)
+    for mode in sweep_modes:
+        sweep[mode] = sweep_mode(mode, args, progress)
     errors = {scenario: configuration_error(recorded[(scenario, 'proposed')])
               for scenario in ('slope', 'step') if (scenario, 'proposed') in recorded}
     meta = {
