@@ -8,6 +8,7 @@ the wheel sample's stamp. θb = −pitch (REP-103) of ``body_tilt``; θa = ``joi
 """
 from __future__ import annotations
 
+from collections import deque
 import math
 
 from geometry_msgs.msg import Vector3Stamped
@@ -28,6 +29,8 @@ from chugo_vehicle.nodes._main import run_node
 
 #: A stamp this far ahead of the newest accepted one is garbage, not a future sample [s].
 MAX_STAMP_JUMP_S = 5.0
+#: Samples kept per input stream while waiting for the other two of the same stamp.
+BUFFER = 20
 
 
 def quaternion_rpy(roll: float, pitch: float, yaw: float):
@@ -54,9 +57,11 @@ class BodyEstimator(Node):
         self._rates = [AngleFilter(0.02) for _ in BodyConfiguration.NAMES]
         on_parameter_change(self, self._specs, estimator_settings, self._apply)
         self.diag = Diagnostics(self, 'wheel_states')
-        self._joints = None     # (t, theta_a, theta_a_rate)
-        self._tilt = None       # (t, theta_b, roll)
-        self._wheels = None     # (t, omega, header)
+        # Recent samples per stream, oldest first: in lockstep the simulator may publish
+        # wheel_states(t+1) before the bridge's joints(t) arrive, so match by stamp.
+        self._joints = deque(maxlen=BUFFER)     # (t, theta_a, theta_a_rate)
+        self._tilt = deque(maxlen=BUFFER)       # (t, theta_b, roll)
+        self._wheels = deque(maxlen=BUFFER)     # (t, omega, header)
         self._last_t = None
         self._config_pub = self.create_publisher(JointState, 'body_configuration',
                                                  CONTROL_QOS)
@@ -92,7 +97,7 @@ class BodyEstimator(Node):
         except ChugoError as exc:
             self.diag.drop('bad_passive_joint_states', str(exc))
             return
-        self._joints = (t, float(pos[0]), 0.0 if vel is None else float(vel[0]))
+        self._joints.append((t, float(pos[0]), 0.0 if vel is None else float(vel[0])))
         self._try_update()
 
     def _on_tilt(self, msg: Vector3Stamped):
@@ -108,7 +113,7 @@ class BodyEstimator(Node):
         except ChugoError as exc:
             self.diag.drop('bad_body_tilt', str(exc))
             return
-        self._tilt = (t, -float(v.y), float(v.x))       # θb = −pitch (REP-103)
+        self._tilt.append((t, -float(v.y), float(v.x)))     # θb = −pitch (REP-103)
         self._try_update()
 
     def _on_wheels(self, msg: JointState):
@@ -122,27 +127,34 @@ class BodyEstimator(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
-        self._wheels = (t, omega, msg.header)
+        self._wheels.append((t, omega, msg.header))
         self._try_update()
 
     # ---------------------------------------------------------------- update
+    def _match(self, stream, t):
+        tol = self.settings.sync_tolerance_s
+        return next((item for item in stream if abs(item[0] - t) <= tol), None)
+
     def _try_update(self):
-        if self._joints is None or self._tilt is None or self._wheels is None:
-            return
-        stamps = (self._joints[0], self._tilt[0], self._wheels[0])
-        if max(stamps) - min(stamps) > self.settings.sync_tolerance_s:
-            return
-        t, omega, header = self._wheels
-        if self._last_t is not None and t <= self._last_t:
-            if t < self._last_t - 1.0:
-                # Time went backwards (a restarted simulation or bag): start over.
-                self.estimator.reset()
-                self.odometry.reset()
-                self.diag.count('resets')
-            else:
-                return
+        """Process, oldest first, every wheel sample whose joint and tilt samples are in."""
+        for wheels in list(self._wheels):
+            t = wheels[0]
+            if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
+                continue                      # done already (or superseded)
+            joints, tilt = self._match(self._joints, t), self._match(self._tilt, t)
+            if joints is None or tilt is None:
+                continue
+            self._update(wheels, joints, tilt)
+
+    def _update(self, wheels, joints, tilt):
+        t, omega, header = wheels
+        if self._last_t is not None and t < self._last_t - 1.0:
+            # Time went backwards (a restarted simulation or bag): start over.
+            self.estimator.reset()
+            self.odometry.reset()
+            self.diag.count('resets')
         self._last_t = t
-        theta_a, theta_b = self._joints[1], self._tilt[1]
+        theta_a, theta_b = joints[1], tilt[1]
         try:
             estimate = self.estimator.update(t, theta_a, theta_b, omega)
             q = estimate.q
@@ -153,7 +165,7 @@ class BodyEstimator(Node):
             return
         values = q.as_array()
         rates = [f.update(t, float(v))[1] for f, v in zip(self._rates, values)]
-        rates[0] = self._joints[2]
+        rates[0] = joints[2]
         out = JointState()
         out.header.stamp = header.stamp
         out.header.frame_id = 'base_link'
@@ -162,7 +174,7 @@ class BodyEstimator(Node):
         out.velocity = [float(r) for r in rates]
         out.effort = [1.0 if near else 0.0]
         self._config_pub.publish(out)
-        self._odom_pub.publish(self._odometry_msg(header.stamp, odom, theta_b))
+        self._odom_pub.publish(self._odometry_msg(header.stamp, odom, theta_b, tilt[2]))
         self.diag.count('published')
         if near:
             self.diag.count('near_singular')
@@ -171,14 +183,13 @@ class BodyEstimator(Node):
         self.diag.set_status(WARN if near else OK,
                              'near-singular configuration' if near else 'ok')
 
-    def _odometry_msg(self, stamp, odom, theta_b) -> Odometry:
+    def _odometry_msg(self, stamp, odom, theta_b, roll) -> Odometry:
         msg = Odometry()
         msg.header.stamp = stamp
         msg.header.frame_id = self.settings.odom_frame_id
         msg.child_frame_id = self.settings.base_frame_id
         p = msg.pose.pose.position
         p.x, p.y, p.z = odom.x_m, odom.y_m, odom.z_m
-        roll = self._tilt[2]
         x, y, z, w = quaternion_rpy(roll, -theta_b, odom.yaw_rad)
         o = msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = x, y, z, w
