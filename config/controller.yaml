@@ -46,6 +46,7 @@ traction_controller:
     # motor.torque_limit_nm in config/vehicle.yaml.
     reference_timeout_s: 0.05        # reference older than this vs. the wheel sample -> zero torque
     sensor_timeout_s: 0.25           # no wheel_states for this long (wall) -> zero torque
-    reference_wait_s: 0.02           # max wait for the previous sample's reference (wall)
+    reference_wait_s: 0.2            # max wait (wall) for the previous sample's reference:
+                                     # lockstep stays deterministic; chugo run --realtime sets 0.02
     control_period_s: 0.01
     max_wheel_speed_radps: 200.0

@@ -352,6 +352,8 @@ def run(args) -> int:
             overrides = ['use_sim_time:=true']
             if name == 'reference_generator':
                 overrides.append(f'model:={args.controller}')
+            if name == 'traction_controller' and args.realtime:
+                overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
             graph.start(name, _node_args(controller_yaml, *overrides))
         if args.record:
             if _executable('bag_recorder') is None:

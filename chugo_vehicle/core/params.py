@@ -239,7 +239,7 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
                   'sample) gives zero torque [s]', 1e-3, 10.0),
         ParamSpec('sensor_timeout_s', 0.25, 'no wheel_states for this long (wall time) '
                   'publishes zero torque [s]', 1e-3, 10.0),
-        ParamSpec('reference_wait_s', 0.02, 'how long a wheel sample may wait for the '
+        ParamSpec('reference_wait_s', 0.2, 'how long a wheel sample may wait for the '
                   "previous sample's reference (wall time) [s]", 0.0, 1.0),
         ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),
         ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '

@@ -1,7 +1,6 @@
 """Shared plumbing of the control nodes: QoS, parameters, message checks, diagnostics."""
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable, Sequence
 
@@ -132,18 +131,6 @@ def named_values(msg, names: Sequence[str], field: str, required: bool = True):
     if not np.all(np.isfinite(array)):
         raise ChugoError(f'non-finite {field}')
     return array
-
-
-def check_stamp(stamp_s: float, now_s: float, max_age_s: float, max_ahead_s: float = 1.0):
-    """Raise ChugoError if a stamp is implausible against the node clock (0 = no clock yet)."""
-    if not math.isfinite(stamp_s) or stamp_s <= 0.0:
-        raise ChugoError('missing header stamp')
-    if now_s <= 0.0:
-        return
-    if stamp_s > now_s + max_ahead_s:
-        raise ChugoError(f'stamp {stamp_s:.3f} s is ahead of the clock ({now_s:.3f} s)')
-    if stamp_s < now_s - max_age_s:
-        raise ChugoError(f'stamp {stamp_s:.3f} s is older than {max_age_s} s')
 
 
 # ---------------------------------------------------------------- diagnostics

@@ -79,8 +79,8 @@ class BodyEstimator(Node):
 
     # ---------------------------------------------------------------- inputs
     def _check_stamp(self, t: float):
-        if not math.isfinite(t) or t <= 0.0:
-            raise ChugoError('missing header stamp')
+        if not math.isfinite(t) or t < 0.0:
+            raise ChugoError('negative header stamp')
         if self._last_t is not None and t > self._last_t + MAX_STAMP_JUMP_S:
             raise ChugoError(f'stamp {t:.3f} s jumps ahead of {self._last_t:.3f} s')
 

@@ -107,8 +107,8 @@ class ReferenceGenerator(Node):
         self.diag.tick(stream)
         try:
             t = stamp_to_s(msg.header.stamp)
-            if t <= 0.0:
-                raise ChugoError('missing header stamp')
+            if t < 0.0:
+                raise ChugoError('negative header stamp')
             values = named_values(msg, BodyConfiguration.NAMES, 'position')
             if np.max(np.abs(values)) > math.pi:
                 raise ChugoError('configuration angle beyond ±π')

@@ -60,8 +60,8 @@ class SensorBridge(Node):
         t = stamp_to_s(msg.header.stamp)
         try:
             volts = named_values(msg, CHANNELS, 'position')
-            if t <= 0.0:
-                raise ChugoError('missing header stamp')
+            if t < 0.0:
+                raise ChugoError('negative header stamp')
             if self._last_stamp is not None and t < self._last_stamp:
                 raise ChugoError(f'stamp {t:.4f} s goes backwards')
             angles = {ch: self.settings.channels[ch].to_angle(float(v))

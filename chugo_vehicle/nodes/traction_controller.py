@@ -79,8 +79,8 @@ class TractionController(Node):
     # ---------------------------------------------------------------- inputs
     def _check(self, msg: JointState, field: str, last_t):
         t = stamp_to_s(msg.header.stamp)
-        if not math.isfinite(t) or t <= 0.0:
-            raise ChugoError('missing header stamp')
+        if not math.isfinite(t) or t < 0.0:
+            raise ChugoError('negative header stamp')
         if last_t is not None and t > last_t + MAX_STAMP_JUMP_S:
             raise ChugoError(f'stamp {t:.3f} s jumps ahead of {last_t:.3f} s')
         values = named_values(msg, self.wheel_names, field)
