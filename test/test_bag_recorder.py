@@ -223,3 +223,23 @@ def test_disk_full_stops_with_a_clear_error(tmp_path, probe_node):
     assert 'Traceback' not in err
     errors = [line for line in err.splitlines() if line.startswith('error:')]
     assert len(errors) == 1 and 'cannot write' in errors[0] and 'large' in errors[0], err
+
+
+def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_process,
+                                                             probe_node):
+    """3000 messages as fast as possible, then SIGINT at once: the queue is drained."""
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+    node, spin = probe_node
+    output = tmp_path / 'burst'
+    recorder = node_process('bag_recorder', *_recorder_args(output, ['wheel_states']))
+    publisher = node.create_publisher(JointState, 'wheel_states', QoSProfile(depth=5000))
+    assert wait_for(lambda: publisher.get_subscription_count() > 0, timeout=15, spin=spin)
+    wait_for(lambda: False, timeout=0.5, spin=spin)
+    msg = JointState(name=[f'wheel_{i}' for i in range(1, 8)], position=[1.0] * 7)
+    for _ in range(3000):
+        publisher.publish(msg)
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    assert 'taken at stop' in err
+    assert open_bag(output).message_count >= 2990

@@ -155,7 +155,7 @@ def subscription_profile(offered: list[QosProfile]) -> QosProfile:
     """Return the profile a recorder requests to match every offering publisher (as rosbag2)."""
     reliable = bool(offered) and all(p.reliability == 'reliable' for p in offered)
     latched = bool(offered) and all(p.durability == 'transient_local' for p in offered)
-    return QosProfile(history='keep_last', depth=1000,
+    return QosProfile(history='keep_all', depth=1000,
                       reliability='reliable' if reliable else 'best_effort',
                       durability='transient_local' if latched else 'volatile')
 

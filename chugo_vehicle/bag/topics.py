@@ -40,11 +40,11 @@ def contract_type(topic: str, namespace: str = '/') -> str | None:
 
 
 def contract_qos(topic: str, namespace: str = '/') -> QosProfile:
-    """Return the QoS the contract gives a fully qualified topic (reliable depth 1000 else)."""
+    """Return the QoS the contract gives a fully qualified topic (reliable keep-all else)."""
     for name, qos in CONTRACT_QOS.items():
         if resolve_topic(name, namespace) == topic:
             return qos
-    return QosProfile(depth=1000)
+    return QosProfile(history='keep_all', depth=1000)
 
 
 def resolve_topic(name: str, namespace: str = '/') -> str:

@@ -32,6 +32,7 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.nodes._main import run_node
 
 LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
+MATCH_GRACE_S = 0.3  # [s] after min_subscribers matched, before the first message
 
 
 def _descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
@@ -266,6 +267,10 @@ class BagPlayer(Node):
             if any(self._publishers_by_topic[name].get_subscription_count() <
                    self._min_subscribers for name in self._volatile):
                 return False
+            # Matched here; give the subscribers' side of discovery a moment to match too.
+            self._min_subscribers = 0
+            self._begin_ns = now + int(MATCH_GRACE_S * 1e9)
+            return False
         self._min_subscribers = 0  # checked once: playback has started
         return True
 

@@ -175,15 +175,33 @@ class BagRecorder(Node):
                 self.failure = exc
                 raise
 
+    def drain(self):
+        """Record what the middleware already holds for us, so a stop loses nothing taken."""
+        drained = 0
+        for topic, (subscription, type_name, _) in list(self._recording.items()):
+            while drained < 100000:
+                try:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(subscription.msg_type, True)
+                except Exception:  # an invalid handle after shutdown: nothing more to take
+                    break
+                if taken is None:
+                    break
+                self.record(topic, normalize_type_name(type_name), taken[0], taken[1])
+                drained += 1
+        return drained
+
     def destroy_node(self):
         """Close the bag (summary and metadata.yaml), then destroy the node."""
         try:
             if not self.writer.closed:
+                drained = self.drain()
                 self.writer.close()
                 counts = ', '.join(f'{name}: {t.message_count}'
                                    for name, t in self.writer.topics.items())
                 print(f'bag_recorder: wrote {self.writer.message_count} messages to '
-                      f'{self.writer.directory} ({counts or "no topics"})', file=sys.stderr)
+                      f'{self.writer.directory} ({counts or "no topics"}; {drained} taken '
+                      'at stop)', file=sys.stderr)
         except ChugoError as exc:
             self.failure = exc
             print(f'error: {exc}', file=sys.stderr)
