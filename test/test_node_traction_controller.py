@@ -143,3 +143,19 @@ def test_runtime_gains(controller, prototype):
     np.testing.assert_allclose(answer.effort, 2.0 * ref, atol=1e-9)
     answer = _step(controller, 50.02, 10 * ref, np.zeros(7))
     assert max(abs(e) for e in answer.effort) == pytest.approx(1.0)
+
+
+def test_silent_wheel_states_give_one_zero_torque_command(controller):
+    from node_helpers import diagnostic_values, stamp_s
+    answer = _step(controller, 60.01, np.ones(7), np.zeros(7))
+    assert answer is not None and np.any(np.array(answer.effort) != 0.0)
+    box = controller.received['wheel_effort_commands']
+    n = len(box)
+    controller.spin(0.6)                           # > sensor_timeout_s = 0.25 s of silence
+    extra = box[n:]
+    assert len(extra) == 1                         # one zero command, not a stream
+    assert list(extra[0].effort) == [0.0] * 7
+    assert stamp_s(extra[0]) != pytest.approx(60.01)   # stamped with the node clock
+    diags = controller.received['diagnostics']
+    assert controller.spin_until(lambda: int(diagnostic_values(
+        diags, 'traction_controller').get('sensor_timeouts', 0)) >= 1, 5.0)
