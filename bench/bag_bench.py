@@ -96,6 +96,7 @@ def main(argv=None) -> int:
     parser.add_argument('--out', default=str(Path(__file__).parent / 'results'))
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 53)))
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
     apply_ros_environment(args.domain)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -126,14 +127,17 @@ def main(argv=None) -> int:
                     'achieved_msgs_per_s', 0):
                 best[row['topic']] = row
     report = {'machine': platform.platform(), 'cpus': os.cpu_count(),
+              'load_average_1min_before': round(load_before, 2),
               'seconds_per_run': args.seconds, 'runs': results,
               'sustained_without_drops': best}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'bag_bench.json').write_text(json.dumps(report, indent=2) + '\n')
     lines = ['# bag_recorder throughput', '',
-             f'{platform.platform()}, {os.cpu_count()} CPUs, {args.seconds} s per run, '
-             'publisher in the benchmark process (Python), reliable keep-last 1000.', '',
+             f'{platform.platform()}, {os.cpu_count()} CPUs (1-min load average '
+             f'{load_before:.1f} before the run: other jobs share the cores), '
+             f'{args.seconds} s per run, publisher in the benchmark process (Python), '
+             'reliable keep-last 1000; recorder subscriptions reliable keep-all.', '',
              '| payload | bytes | target Hz | sent | recorded | dropped | msg/s | MB/s |',
              '|---|---|---|---|---|---|---|---|']
     for row in results:
