@@ -50,6 +50,8 @@ class EstimatorSettings:
     history_m: float = 0.5              # trail kept behind the rear axle
     min_evidence_m: float = 0.004       # the rear-link check acts if it moves R this much nearer
     max_skid: float = 0.5               # the axle may outrun its wheels by this fraction
+    lead_fraction: float = 1.0          # α's chord starts at the axle (1) or is centred (0)
+    rear_lead: float = 0.0              # the same for the rear group (scales the lead)
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
 
     def validate(self) -> 'EstimatorSettings':
@@ -60,6 +62,8 @@ class EstimatorSettings:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 raise ChugoError(f'estimator: {name} must be finite and > 0, got {value}')
+        if not 0.0 <= self.lead_fraction <= 1.0:
+            raise ChugoError('estimator: lead_fraction must be in [0, 1]')
         if self.search_steps < 1:
             raise ChugoError('estimator: search_steps must be >= 1')
         return self
@@ -279,9 +283,12 @@ class ConfigurationEstimator:
                 trail.append(front)
         # 4. α per group from the trail's tangents.
         half = s.tangent_half_chord_m
-        alpha_middle = trail.tangent(best, half)
+        # Look ahead in the direction of travel: an axle pressed against a step face moves
+        # along the trail ahead of it, not along the floor it is leaving.
+        lead = half * s.lead_fraction * (1.0 if speed >= 0.0 else -1.0)
+        alpha_middle = trail.tangent(best + lead, half)
         _, sigma_rear = trail.project(middle + rear_offset, sigma_max=best)
-        alpha_rear = trail.tangent(float(sigma_rear[0]), half)
+        alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
         dist_front, sigma_front = trail.project(front)
         if trail.length - float(sigma_front[0]) < s.front_chord_m:
             # Leading: the direction the front axle's trail has been growing in.
