@@ -149,8 +149,9 @@ def test_damaged_bag_is_played_up_to_the_damage(bag, tmp_path, node_process, pro
     assert data == states[:len(data)]
 
 
-def test_lockstep_waits_for_each_answer(tmp_path, node_process, probe_node):
-    """Lockstep: each recorded answer is a sync point; the next sample waits for the live one."""
+@pytest.mark.parametrize('trigger', ['', 'wheel_states'])
+def test_lockstep_waits_for_each_answer(trigger, tmp_path, node_process, probe_node):
+    """Lockstep on recorded answers, or on triggers: the next sample waits for the answer."""
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
     directory = tmp_path / 'lockstep'
@@ -185,7 +186,8 @@ def test_lockstep_waits_for_each_answer(tmp_path, node_process, probe_node):
     player = node_process('bag_player', '--ros-args', '-p', f'bag:={directory}',
                           '-p', 'delay_s:=1.0', '-p', 'topics:=[wheel_states]',
                           '-p', 'min_subscribers:=1',
-                          '-p', 'lockstep_topics:=[wheel_effort_commands]')
+                          '-p', 'lockstep_topics:=[wheel_effort_commands]',
+                          '-p', f'lockstep_trigger:={trigger or repr("")}')
     assert wait_for(lambda: player.proc.poll() is not None, timeout=30, spin=answer_due)
     code, _, err = player.stop()
     assert code == 0, err

@@ -69,12 +69,14 @@ class PlayerConfig:
     exit_when_done: bool
     lockstep_topics: tuple = ()
     lockstep_strict: bool = False
+    lockstep_trigger: str = ''
     lockstep_timeout_s: float = 2.0
 
 
 def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, topics,
                     publish_clock: bool, clock_rate_hz: float, delay_s: float, tick_s: float,
                     exit_when_done: bool, lockstep_topics=(), lockstep_strict: bool = False,
+                    lockstep_trigger: str = '',
                     lockstep_timeout_s: float = 2.0) -> PlayerConfig:
     """Return the player settings, or raise ChugoError naming the bad parameter."""
     if not (bag or '').strip():
@@ -88,4 +90,5 @@ def validate_player(bag: str, rate: float, loop: bool, start_offset_s: float, to
         tick_s=_in_range('tick_s', tick_s, 0.0005, 0.1), exit_when_done=bool(exit_when_done),
         lockstep_topics=tuple(t.strip() for t in (lockstep_topics or []) if t.strip()),
         lockstep_strict=bool(lockstep_strict),
+        lockstep_trigger=(lockstep_trigger or '').strip(),
         lockstep_timeout_s=_in_range('lockstep_timeout_s', lockstep_timeout_s, 0.01, 60.0))

@@ -69,7 +69,7 @@ def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
 def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: int = 0,
                      timeout_s: float = 600.0, answer_timeout_s: float = 2.0,
                      sync_topics=('wheel_effort_commands',), strict: bool = False,
-                     log=None) -> ReplayResult:
+                     trigger: str = 'wheel_states', log=None) -> ReplayResult:
     """Replay ``bag`` into freshly started control nodes; compare their outputs."""
     reference = open_bag(bag)
     missing = [t for t, _ in COMPARED if t not in reference.topics]
@@ -102,6 +102,7 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
                        '-p', f'topics:=[{", ".join(inputs)}]',
                        '-p', f'lockstep_topics:=[{", ".join(sync_topics)}]',
                        '-p', f'lockstep_strict:={str(bool(strict)).lower()}',
+                       '-p', f"lockstep_trigger:={trigger or repr('')}",
                        '-p', f'lockstep_timeout_s:={float(answer_timeout_s)!r}',
                        '-p', 'delay_s:=4.0')
         deadline = time.monotonic() + timeout_s

@@ -66,6 +66,10 @@ def add_parser(subparsers) -> None:
     check.add_argument('--sync', nargs='+', default=['wheel_effort_commands'], metavar='TOPIC',
                        help='recorded outputs the replay waits for (default '
                             'wheel_effort_commands, as the simulator does)')
+    check.add_argument('--trigger', default='wheel_states', metavar='TOPIC',
+                       help='wait for the answers to each replayed sample of TOPIC, as the '
+                            "simulator does (default wheel_states; '' = sync on the recorded "
+                            'answers instead)')
     check.add_argument('--strict', action='store_true',
                        help='strictly sequential replay: no input of bag time T before every '
                             'recorded answer stamped before T has come back')
@@ -166,7 +170,8 @@ def run_replay_check(args) -> int:
     if not 0 <= domain <= 232:
         raise ChugoError(f'--domain must be in 0..232, not {domain}')
     result = check(args.bag, controller=args.controller, output=args.output or None,
-                   domain_id=domain, sync_topics=tuple(args.sync), strict=args.strict)
+                   domain_id=domain, sync_topics=tuple(args.sync), strict=args.strict,
+                   trigger=args.trigger)
     print(format_result(result))
     ok = result.within(_finite('--tolerance', args.tolerance))
     print(f'replay {"reproduces" if ok else "does NOT reproduce"} the recording within '

@@ -115,6 +115,11 @@ class BagPlayer(Node):
           _descriptor('lockstep replay: at each recorded message of these topics wait for the '
                       'live one with the same header stamp (they are not replayed); '
                       'empty = timed replay'))
+        p('lockstep_trigger', '',
+          _descriptor('lockstep: after the samples of the bag time of each message on this '
+                      'topic, wait for the live answers on lockstep_topics stamped like it '
+                      '(as the simulator waits for its command); empty = sync on the '
+                      'recorded answers'))
         p('lockstep_strict', False,
           _descriptor('lockstep: publish no input of bag time T before every recorded answer '
                       'stamped before T has arrived live (a strictly sequential replay)'))
@@ -129,6 +134,7 @@ class BagPlayer(Node):
             clock_rate_hz=value('clock_rate_hz').value, delay_s=value('delay_s').value,
             tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value,
             lockstep_topics=lockstep_topics, lockstep_strict=value('lockstep_strict').value,
+            lockstep_trigger=value('lockstep_trigger').value,
             lockstep_timeout_s=value('lockstep_timeout_s').value)
 
     def _string_array(self, name: str) -> list[str]:
@@ -195,6 +201,14 @@ class BagPlayer(Node):
         self.lockstep = {'answered': 0, 'identical': 0, 'missed': 0}
         self._last_clock_ns = None
         self._pending_input = None
+        self._trigger = None  # trigger mode: answers awaited for published trigger samples
+        if self.config.lockstep_trigger:
+            self._trigger = resolve_topic(self.config.lockstep_trigger, '/')
+            if self._trigger not in self._publishers_by_topic:
+                raise ChugoError(f'lockstep trigger {self._trigger} is not a replayed topic')
+        self._awaiting = []  # (topic, stamp [ns]) answers owed for published triggers
+        self._awaiting_log_ns = 0
+        self._recorded = {}  # recorded answers by (topic, stamp), to count identical ones
 
     def _on_answer(self, topic: str, data: bytes):
         try:
@@ -229,7 +243,27 @@ class BagPlayer(Node):
                 self._waiting = None
             message = self._pending_input or next(self._cursor, None)
             self._pending_input = None
-            if message is not None and self.config.lockstep_strict:
+            if self._trigger is not None:
+                if message is not None and message.topic in self.lockstep_topics:
+                    self._remember_recorded(message)
+                    continue
+                if self._awaiting and (message is None or
+                                       message.log_time_ns > self._awaiting_log_ns):
+                    topic, stamp = self._awaiting.pop(0)
+                    self._waiting = (topic, stamp,
+                                     now + int(self.config.lockstep_timeout_s * 1e9),
+                                     self._recorded.pop((topic, stamp), None))
+                    self._pending_input = message
+                    continue
+                if message is not None and message.topic == self._trigger:
+                    try:
+                        stamp = header_stamp_ns(message.data)
+                    except ChugoError:
+                        stamp = None
+                    if stamp is not None:
+                        self._awaiting += [(topic, stamp) for topic in self.lockstep_topics]
+                        self._awaiting_log_ns = message.log_time_ns
+            elif message is not None and self.config.lockstep_strict:
                 if message.topic in self.lockstep_topics:
                     continue  # strict mode waits on the sorted answers instead
                 if self._expected and self._expected[-1][0] < message.log_time_ns:
@@ -259,6 +293,14 @@ class BagPlayer(Node):
                 self._last_clock_ns = message.log_time_ns
             self._publishers_by_topic[message.topic].publish(message.data)
             self.published += 1
+
+    def _remember_recorded(self, message):
+        try:
+            self._recorded[(message.topic, header_stamp_ns(message.data))] = message.data
+        except ChugoError:
+            return
+        if len(self._recorded) > 10000:
+            self._recorded.pop(next(iter(self._recorded)))
 
     def _started(self, now: int) -> bool:
         if now < self._begin_ns:
