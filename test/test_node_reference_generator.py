@@ -154,3 +154,18 @@ def test_twist_stamped_and_limits(ros_context, node_process, repo_root, prototyp
         np.testing.assert_allclose(answer.velocity, limited, atol=1e-9)    # clamped to 0.1
     finally:
         probe.close()
+
+
+def test_near_singular_configuration_is_bounded_and_reported(generator, prototype):
+    from node_helpers import diagnostic_values
+    from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+    q = [0.0, 0.0, 0.0, 0.0, math.pi / 2]          # front axle straight up a step face
+    assert Kinematics(prototype).inverse(BodyConfiguration(*q)).near_singular
+    generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
+    generator.spin(0.1)
+    answer = _reference_for(generator, 11.0, q)
+    assert answer is not None and all(math.isfinite(v) for v in answer.velocity)
+    assert max(abs(v) for v in answer.velocity) < 0.25 / prototype.wheel_radius_m / 0.2 + 1e-6
+    diags = generator.received['diagnostics']
+    assert generator.spin_until(lambda: int(diagnostic_values(
+        diags, 'reference_generator').get('near_singular', 0)) >= 1, 5.0)
