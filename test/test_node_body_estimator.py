@@ -89,7 +89,9 @@ def test_uniform_slope_configuration_and_odometry(estimator, prototype):
     travelled = speed * 0.01 * (n - 1)
     assert odom.pose.pose.position.x == pytest.approx(travelled * math.cos(slope), rel=0.03)
     assert odom.pose.pose.position.z == pytest.approx(travelled * math.sin(slope), rel=0.03)
-    assert odom.twist.twist.linear.x == pytest.approx(speed * math.cos(slope), rel=0.01)
+    # Twist in base_link, which lies along the slope: all forward, nothing across.
+    assert odom.twist.twist.linear.x == pytest.approx(speed, rel=0.01)
+    assert odom.twist.twist.linear.z == pytest.approx(0.0, abs=0.01)
     assert odom.pose.covariance[0] > 0.0 and odom.twist.covariance[0] > 0.0
     assert all(math.isfinite(c) for c in odom.pose.covariance)
 

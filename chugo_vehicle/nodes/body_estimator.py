@@ -174,6 +174,7 @@ class BodyEstimator(Node):
         out.velocity = [float(r) for r in rates]
         out.effort = [1.0 if near else 0.0]
         self._config_pub.publish(out)
+        self._alpha_middle = q.alpha_middle
         self._odom_pub.publish(self._odometry_msg(header.stamp, odom, theta_b, tilt[2]))
         self.diag.count('published')
         if near:
@@ -194,8 +195,13 @@ class BodyEstimator(Node):
         o = msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = x, y, z, w
         msg.pose.covariance = [float(c) for c in odom.pose_covariance.ravel()]
+        # Twist in the child frame (base_link pitches with the rear body, θb): the middle
+        # axle moves along α_middle, i.e. at α_middle − θb from base_link's x axis.
+        v_fwd, v_lat, _ = odom.twist
+        rel = self._alpha_middle - theta_b
         lin = msg.twist.twist.linear
-        lin.x, lin.y, lin.z = (float(c) for c in odom.velocity_xyz)
+        lin.x, lin.y, lin.z = (float(v_fwd * math.cos(rel)), float(v_lat),
+                               float(v_fwd * math.sin(rel)))
         msg.twist.twist.angular.z = float(odom.twist[2])
         msg.twist.covariance = [float(c) for c in odom.twist_covariance.ravel()]
         return msg
