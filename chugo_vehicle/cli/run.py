@@ -355,6 +355,7 @@ def run(args) -> int:
             if name == 'traction_controller' and args.realtime:
                 overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
             graph.start(name, _node_args(controller_yaml, *overrides))
+        listeners = 2          # body_estimator and traction_controller on wheel_states
         if args.record:
             if _executable('bag_recorder') is None:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
@@ -362,14 +363,15 @@ def run(args) -> int:
             else:
                 graph.start('bag_recorder', ['--ros-args', '-p', f'output:={args.record}',
                                              '-p', 'use_sim_time:=true'])
+                listeners += 1     # nothing the simulator publishes may go unrecorded
         # The simulator publishes its first sample at start-up: bring the graph up first.
-        _wait(lambda: watcher.subscribers('wheel_states') >= 2
+        _wait(lambda: watcher.subscribers('wheel_states') >= listeners
               and watcher.subscribers('analog_inputs') >= 1
               and watcher.subscribers('body_configuration') >= 1
               and watcher.subscribers('wheel_references') >= 1, watcher, graph, 30.0,
               'the control nodes did not come up')
         watcher.spin(0.5)
-        graph.start('vehicle_sim', _sim_args(args))
+        graph.start('vehicle_sim', _sim_args(args) + ['-p', f'min_subscribers:={listeners}'])
         while True:
             watcher.spin(0.1)
             outcome, _ = _outcome(watcher.status)

@@ -9,13 +9,15 @@ Lockstep (default): each sample (stamp t) is published, then the simulator steps
 period as soon as a valid command stamped t arrives (from the subscription callback). A
 steady-clock timer of ``lockstep_timeout_s`` counts a missed cycle, holds the last command and
 steps. Real-time: a steady-clock timer at the control rate steps with the latest command.
-When the scenario ends the final status is published and, with ``exit_on_end``, the node
-shuts down (exit code 0).
+In lockstep, sample 0 waits (at most ``graph_wait_s``) until a controller is connected, so no
+sample is lost to discovery. When the scenario ends the final status is published and, with
+``exit_on_end``, the node shuts down (exit code 0).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import time
 
 import numpy as np
 
@@ -36,6 +38,8 @@ class SimNodeParams:
     control_rate_hz: float = 100.0
     physics_rate_hz: float = 300.0
     lockstep_timeout_s: float = 0.5
+    graph_wait_s: float = 5.0
+    min_subscribers: int = 1
     step_height_m: float | None = None
     slope_angle_deg: float | None = None
     slope_height_m: float | None = None
@@ -58,6 +62,11 @@ PARAMETERS = {
                         (1.0, 10000.0)),
     'lockstep_timeout_s': (0.5, 'wall time to wait for a command before a missed cycle [s]',
                            (0.001, 60.0)),
+    'graph_wait_s': (5.0, 'lockstep: before sample 0, wait at most this long [s, wall] for '
+                     'a wheel_states subscriber and a wheel_effort_commands publisher',
+                     (0.0, 60.0)),
+    'min_subscribers': (1, 'lockstep: wheel_states subscribers (controller, estimator, '
+                        'recorder, ...) to wait for before sample 0', (0, 100)),
     'step_height_m': (-1.0, 'step height override [m]; < 0 keeps the scenario value',
                       (-1.0, 1.0)),
     'slope_angle_deg': (-1.0, 'slope angle override [deg]; < 0 keeps the scenario value',
@@ -80,7 +89,8 @@ def validate(raw: dict) -> SimNodeParams:
         value = float(raw[name])
         return None if value < 0.0 else value
 
-    for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s', 'step_height_m',
+    for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s', 'graph_wait_s',
+                 'step_height_m',
                  'slope_angle_deg', 'slope_height_m', 'wheel_mu'):
         value = raw[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -104,6 +114,7 @@ def validate(raw: dict) -> SimNodeParams:
         control_rate_hz=float(raw['control_rate_hz']),
         physics_rate_hz=float(raw['physics_rate_hz']),
         lockstep_timeout_s=float(raw['lockstep_timeout_s']),
+        graph_wait_s=float(raw['graph_wait_s']), min_subscribers=int(raw['min_subscribers']),
         step_height_m=optional('step_height_m'), slope_angle_deg=optional('slope_angle_deg'),
         slope_height_m=optional('slope_height_m'),
         wheel_model=str(raw['wheel_model']).strip() or None, wheel_mu=optional('wheel_mu'),
@@ -198,6 +209,7 @@ def _make_node_class():
             period = self.params.lockstep_timeout_s if self.params.mode == 'lockstep' \
                 else 1.0 / self.params.control_rate_hz
             self._timer = self.create_timer(period, self._on_timer, clock=self._steady)
+            self._timer.cancel()
             self._desc_pub.publish(String(data=self.sim.urdf))
             self.get_logger().info(
                 f'scenario {self.sim.scenario.name} ({self.sim.scenario.terrain.kind}), '
@@ -205,7 +217,32 @@ def _make_node_class():
                 f'{self.params.mode}, {self.params.control_rate_hz:g} Hz control / '
                 f'{self.params.physics_rate_hz:g} Hz physics, seed {self.params.seed}'
                 + ('' if self.sim.gui or not self.params.gui else ', no display: headless'))
+            # Sample 0 goes out once the controller can hear it and answer (or after
+            # graph_wait_s): a sample published before discovery is lost, which made runs
+            # start with a varying number of missed cycles and broke repeatability.
+            self._graph_deadline = time.monotonic() + (
+                self.params.graph_wait_s if self.params.mode == 'lockstep' else 0.0)
+            self._graph_ready_since = None
+            self._start_timer = self.create_timer(0.02, self._on_start_timer,
+                                                  clock=self._steady)
+
+        def _on_start_timer(self):
+            now = time.monotonic()
+            ready = self._wheel_pub.get_subscription_count() >= self.params.min_subscribers and \
+                self._analog_pub.get_subscription_count() > 0 and \
+                self.count_publishers('wheel_effort_commands') > 0
+            if ready and self._graph_ready_since is None:
+                self._graph_ready_since = now
+            # a short grace after discovery so the reliable endpoints are matched both ways
+            settled = ready and now - self._graph_ready_since >= 0.3
+            if not (settled or now >= self._graph_deadline):
+                return
+            self._start_timer.cancel()
+            if not settled:
+                self.get_logger().warn(
+                    f'no controller after {self.params.graph_wait_s} s: starting anyway')
             self._publish(self.sim.sample())
+            self._timer.reset()
 
         def _refuse_changes(self, changes):
             names = [p.name for p in changes if p.name in PARAMETERS]
