@@ -77,6 +77,8 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
         raise ChugoError(f'{bag} lacks {", ".join(missing or ["/wheel_states"])}: '
                          'record the control path to replay it')
     inputs = [t for t in INPUT_TOPICS if f'/{t}' in reference.topics]
+    if controller != 'oracle' and 'sim/body_configuration' in inputs:
+        inputs.remove('sim/body_configuration')  # only the oracle model reads ground truth
     output = Path(output) if output else Path(tempfile.mkdtemp(prefix='replay_')) / 'live'
     env = ros_environment(domain_id)
     params = str(config_path('controller.yaml'))
@@ -104,7 +106,7 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
                        '-p', f'lockstep_strict:={str(bool(strict)).lower()}',
                        '-p', f"lockstep_trigger:={trigger or repr('')}",
                        '-p', f'lockstep_timeout_s:={float(answer_timeout_s)!r}',
-                       '-p', 'delay_s:=4.0')
+                       '-p', 'delay_s:=2.0', '-p', 'min_subscribers:=1')
         deadline = time.monotonic() + timeout_s
         while player.poll() is None:
             if time.monotonic() > deadline:
