@@ -38,6 +38,8 @@ RESULTS = REPO / 'bench' / 'results'
 BIN = Path(sys.prefix) / 'bin'
 NODES = ['sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller']
 HELPER = str(REPO / 'bench' / 'loop_nodes.py')
+#: What ``chugo run --realtime`` changes from config/controller.yaml (hardware timing).
+REALTIME_OVERRIDES = {'traction_controller': ['-p', 'reference_wait_s:=0.02']}
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -102,15 +104,25 @@ def _trim(published, warmup_s):
     return [s for s in published if s >= start]
 
 
+def node_args(name: str) -> list:
+    """Return the real-time arguments of one control node (as ``chugo run --realtime``)."""
+    args = ['--ros-args', '--params-file', str(REPO / 'config' / 'controller.yaml'),
+            '-p', 'use_sim_time:=false']
+    return args + REALTIME_OVERRIDES.get(name, [])
+
+
+def load_average() -> float:
+    """Return the 1-minute load average."""
+    return round(os.getloadavg()[0], 2)
+
+
 def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0) -> dict:
     """Run the controller chain and the relay floor at one rate."""
-    out = {}
+    out = {'load_start': load_average()}
     # --- our four nodes
     procs = Processes(env)
-    params = ['--ros-args', '--params-file', str(REPO / 'config' / 'controller.yaml'),
-              '-p', 'use_sim_time:=false']
     for name in NODES:
-        procs.start(name, [str(BIN / name), *params])
+        procs.start(name, [str(BIN / name), *node_args(name)])
     sink_out, src_out = tmp / f'sink_{rate}.json', tmp / f'src_{rate}.json'
     total = seconds + warmup + 3.0
     procs.start('sink', [sys.executable, HELPER, 'sink', '--executor', executor,
@@ -159,25 +171,88 @@ def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0) -> dict:
     out['floor_p50_ms'] = floor['p50_ms']
     out['floor_p99_ms'] = floor['p99_ms']
     out['floor_missed_cycles'] = floor['missed_cycles']
+    out['p99_over_floor'] = (round(out['p99_ms'] / floor['p99_ms'], 2)
+                             if out['p99_ms'] and floor['p99_ms'] else None)
+    out['load_end'] = load_average()
     return out
 
 
-def measure_lockstep(env) -> dict:
-    """Time `chugo run step` in lockstep: simulated seconds per wall second."""
+def _children(pid: int) -> list:
+    """Return the pids of a process's direct children (Linux /proc)."""
+    try:
+        return [int(c) for c in
+                Path(f'/proc/{pid}/task/{pid}/children').read_text().split()]
+    except OSError:
+        return []
+
+
+def _comm(pid: int) -> str:
+    try:
+        return Path(f'/proc/{pid}/cmdline').read_text().split('\0')[1].rsplit('/', 1)[-1]
+    except (OSError, IndexError):
+        return str(pid)
+
+
+def measure_lockstep(env, tmp) -> dict:
+    """Time `chugo run step --profile climbing` in lockstep: simulated s per wall s.
+
+    The loop's RTF comes from the simulator's own status messages, stamped on arrival by a
+    listener: (t_last − t_first) / (wall_last − wall_first), i.e. start-up (process start,
+    discovery, graph wait) and shutdown are excluded. CPU seconds per child process are
+    sampled while it runs, to show where the time goes.
+    """
+    domain = random.randint(200, 229)
+    env = dict(env, CHUGO_DOMAIN_ID=str(domain), ROS_DOMAIN_ID=str(domain))
+    summary_path, status_path = tmp / 'lockstep_summary.json', tmp / 'lockstep_status.json'
+    listener = subprocess.Popen([sys.executable, HELPER, 'status', '--duration', '600',
+                                 '--out', str(status_path)], env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                start_new_session=True)
+    time.sleep(2.0)
+    load_start = load_average()
     start = time.monotonic()
-    result = subprocess.run([str(BIN / 'chugo'), 'run', 'step', '--controller', 'proposed',
-                             '--summary-json', '-'], env=env, capture_output=True, text=True,
-                            timeout=600)
+    proc = subprocess.Popen([str(BIN / 'chugo'), 'run', 'step', '--controller', 'proposed',
+                             '--profile', 'climbing', '--summary-json', str(summary_path)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    cpu, names = {}, {}
+    while proc.poll() is None:
+        for child in _children(proc.pid):
+            names.setdefault(child, _comm(child))
+            value = _cpu_seconds(child)
+            if value == value:
+                cpu[child] = value
+        time.sleep(0.2)
+    stdout, _ = proc.communicate()
     wall = time.monotonic() - start
-    summary = {}
-    for line in result.stdout.splitlines():
-        if line.startswith('{'):
-            summary = json.loads(line)
-    sim_s = summary.get('sim_time_s')
-    loop_wall = summary.get('loop_wall_s') or wall
-    return {'lockstep_rtf': round(sim_s / loop_wall, 2) if sim_s else None,
-            'lockstep_wall_s_with_startup': round(wall, 2), 'lockstep_summary': summary,
-            'lockstep_returncode': result.returncode}
+    load_end = load_average()
+    os.killpg(listener.pid, signal.SIGINT)
+    try:
+        listener.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.killpg(listener.pid, signal.SIGKILL)
+        listener.wait()
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    statuses = json.loads(status_path.read_text())['status'] if status_path.exists() else []
+    rtf = None
+    if len(statuses) >= 2:
+        (w0, t0), (w1, t1) = statuses[0], statuses[-1]
+        rtf = round((t1 - t0) / max(w1 - w0, 1e-9), 2)
+    sim_s = summary.get('t_s')
+    cpu_by_name = {}
+    for pid, seconds in cpu.items():
+        cpu_by_name[names[pid]] = round(cpu_by_name.get(names[pid], 0.0) + seconds, 2)
+    return {'lockstep_rtf': rtf,
+            'lockstep': {'rtf_loop': rtf,
+                         'rtf_with_startup': round(float(sim_s) / wall, 2) if sim_s else None,
+                         'sim_s': sim_s, 'wall_s_with_startup': round(wall, 2),
+                         'loop_wall_s': (round(statuses[-1][0] - statuses[0][0], 2)
+                                         if len(statuses) >= 2 else None),
+                         'cpu_s': cpu_by_name, 'outcome': summary.get('outcome'),
+                         'missed_cycles': summary.get('missed_cycles'),
+                         'line': stdout.strip().splitlines()[-1:] if stdout else [],
+                         'returncode': proc.returncode, 'load_start': load_start,
+                         'load_end': load_end}}
 
 
 def measure_core(seconds=2.0) -> dict:
@@ -200,6 +275,14 @@ def measure_core(seconds=2.0) -> dict:
             'pid_updates_per_s': round(rate(lambda: pid.update(ref, meas, 0.01)), 1)}
 
 
+def _version(name: str):
+    try:
+        from importlib.metadata import version
+        return version(name)
+    except Exception:       # noqa: B902 - a missing version is not worth failing over
+        return None
+
+
 def main() -> int:
     """Run every part and write the results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -211,6 +294,7 @@ def main() -> int:
     args = parser.parse_args()
     env = ros_environment(domain_id=random.randint(150, 199))
     env['CHUGO_EXECUTOR'] = args.executor
+    load_start = load_average()
     results = {'rates': {}, 'executor': args.executor, 'seconds_per_rate': args.seconds}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
@@ -220,10 +304,15 @@ def main() -> int:
             print(json.dumps(results['rates'][str(rate)]), flush=True)
     if not args.skip_lockstep:
         print('lockstep closed loop ...', flush=True)
-        results.update(measure_lockstep(env))
+        with tempfile.TemporaryDirectory() as tmp:
+            results.update(measure_lockstep(env, Path(tmp)))
+            print(json.dumps(results['lockstep']), flush=True)
     results['core'] = measure_core()
     results['machine'] = {'cpus': os.cpu_count(), 'python': platform.python_version(),
-                          'platform': platform.platform(), 'numpy': np.__version__}
+                          'platform': platform.platform(), 'numpy': np.__version__,
+                          'rclpy': _version('rclpy'), 'load_start': load_start,
+                          'load_end': load_average(),
+                          'realtime_overrides': REALTIME_OVERRIDES}
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(results, indent=2) + '\n')

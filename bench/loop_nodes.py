@@ -1,4 +1,4 @@
-"""Helper processes for bench/control_loop.py: sensor source, bare relay, latency sink.
+"""Helper processes for bench/control_loop.py: sensor source, relay, latency sink, status.
 
 Run as ``python bench/loop_nodes.py source|relay|sink ...``; each is a separate process on
 the caller's ROS domain, with the same QoS as the control path (reliable, keep last 10).
@@ -92,6 +92,22 @@ def run_sink(args) -> None:
     _spin(node, args, lambda: {'received': received})
 
 
+def run_status(args) -> None:
+    """Record (monotonic receive time, sim t_s) of every sim/scenario_status message."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    node = rclpy.create_node('bench_status')
+    status = []
+
+    def callback(msg):
+        values = {kv.key: kv.value for kv in msg.values}
+        if 't_s' in values:
+            status.append((time.monotonic(), float(values['t_s'])))
+
+    node.create_subscription(DiagnosticStatus, 'sim/scenario_status', callback,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    _spin(node, args, lambda: {'status': status})
+
+
 def _spin(node, args, result) -> None:
     """Spin until SIGINT/SIGTERM or --duration; then write the result JSON."""
     executor = _executor(args.executor)
@@ -113,7 +129,7 @@ def _spin(node, args, result) -> None:
 def main() -> int:
     """Parse the role and run it."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('role', choices=['source', 'relay', 'sink'])
+    parser.add_argument('role', choices=['source', 'relay', 'sink', 'status'])
     parser.add_argument('--rate', type=float, default=200.0)
     parser.add_argument('--input', default='in')
     parser.add_argument('--output', default='out')
@@ -126,7 +142,8 @@ def main() -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     rclpy.init()
-    {'source': run_source, 'relay': run_relay, 'sink': run_sink}[args.role](args)
+    {'source': run_source, 'relay': run_relay, 'sink': run_sink,
+     'status': run_status}[args.role](args)
     return 0
 
 

@@ -129,7 +129,28 @@ class Kinematics:
         self._joint = np.array([jx - mx, jz - mz])
         self._wheel_xz = np.array([[w.position_m[0] - mx, w.position_m[2] - mz]
                                    for w in vehicle.wheels])
+        self._prepare_scalar()
+        self._memo = None            # (q tuple, InverseResult) of the last inverse() call
         self._flat = self.inverse(FLAT)
+
+    def _prepare_scalar(self):
+        """Precompute the constants of the scalar fast path (:meth:`_inverse_scalar`)."""
+        if self._anchor_front:
+            far, other = self._front, self._rear
+        else:
+            far, other = self._rear, self._front
+        self._s_far = (float(far[0]), float(far[1]))
+        self._s_length2 = math.hypot(*far) ** 2
+        self._s_joint = (float(self._joint[0]), float(self._joint[1]))
+        self._s_other_rel = (float(other[0] - self._joint[0]),
+                             float(other[1] - self._joint[1]))
+        wx, wz = self._wheel_xz[:, 0], self._wheel_xz[:, 1]
+        self._s_wx, self._s_wz = wx, wz
+        self._s_rel_wx, self._s_rel_wz = wx - self._joint[0], wz - self._joint[1]
+        self._s_on_other = self._on_front != self._anchor_front
+        self._s_col0 = self._sign_over_r * self._dx
+        self._s_col1 = self._sign_over_r * self._dy
+        self._s_neg_y_dx = -self._y * self._dx
 
     # ------------------------------------------------------------------ group ratios
     def _ratio(self, alpha_here, alpha_other, phi):
@@ -233,19 +254,85 @@ class Kinematics:
         matrix, _, min_cos = self._inverse_arrays(q)
         return matrix, min_cos < self.min_cos, min_cos
 
+    def _divide_scalar(self, num: float, den: float):
+        """Scalar :meth:`_divide`."""
+        abs_den = abs(den)
+        if abs_den < self.min_cos:
+            return abs(num) / self.min_cos, abs_den
+        return num / den, abs_den
+
+    def _inverse_scalar(self, theta_a, theta_b, a_r, a_m, a_f):
+        """Return (K (n, 3), [k_rear, 1, k_front], min_abs_cos) for one configuration.
+
+        The closed form of :meth:`_inverse_arrays` for a single q with ``math`` scalars: the
+        same operations in the same order, so the numbers are identical (tested), without
+        numpy's per-call overhead on 1-element arrays.
+        """
+        cos, sin = math.cos, math.sin
+        phi_rear_link = theta_b
+        phi_front_link = theta_b + theta_a
+        if self._anchor_front:
+            phi_anchor, phi_other = phi_front_link, phi_rear_link
+            far_alpha, other_alpha = a_f, a_r
+        else:
+            phi_anchor, phi_other = phi_rear_link, phi_front_link
+            far_alpha, other_alpha = a_r, a_f
+        c, s = cos(phi_anchor), sin(phi_anchor)
+        fx, fz = self._s_far
+        ax, az = fx * c - fz * s, fx * s + fz * c
+        phi_ma = float(np.arctan2(az, ax))      # numpy's atan2 differs from libm's in ulps
+        k_far, cos_far = self._divide_scalar(cos(a_m - phi_ma), cos(far_alpha - phi_ma))
+        cos_m, sin_m = cos(a_m), sin(a_m)
+        vax = k_far * cos(far_alpha) - cos_m
+        vaz = k_far * sin(far_alpha) - sin_m
+        omega = (vax * -az + vaz * ax) / self._s_length2
+        jx0, jz0 = self._s_joint
+        jx, jz = jx0 * c - jz0 * s, jx0 * s + jz0 * c
+        vjx = cos_m - omega * jz
+        vjz = sin_m + omega * jx
+        c2, s2 = cos(phi_other), sin(phi_other)
+        ox, oz = self._s_other_rel
+        bx, bz = ox * c2 - oz * s2, ox * s2 + oz * c2
+        phi_jb = float(np.arctan2(bz, bx))
+        k_other, abs_den = self._divide_scalar(vjx * cos(phi_jb) + vjz * sin(phi_jb),
+                                               cos(other_alpha - phi_jb))
+        min_cos = min(cos_far, abs_den)
+        if self._anchor_front:
+            k_rear, k_front = k_other, k_far
+        else:
+            k_rear, k_front = k_far, k_other
+        ratios = [float(k_rear), 1.0, float(k_front)]
+        # Horizontal x of every wheel relative to the reference axle (_horizontal_x).
+        same_x = self._s_wx * c - self._s_wz * s
+        joint_x = jx0 * c - jz0 * s
+        rel_x = self._s_rel_wx * c2 - self._s_rel_wz * s2
+        x_h = np.where(self._s_on_other, joint_x + rel_x, same_x)
+        matrix = np.empty((self._n, 3))
+        matrix[:, 0] = self._s_col0 * np.array(ratios)[self._group_index]
+        matrix[:, 1] = self._s_col1
+        matrix[:, 2] = self._sign_over_r * (self._s_neg_y_dx + x_h * self._dy)
+        return matrix, ratios, float(min_cos)
+
     def inverse(self, q: BodyConfiguration) -> InverseResult:
         """Return K(q) (eq. 16, corrected) with its singularity flag.
 
+        The result of the last call is kept: asking again for the same q returns the same
+        (read-only) object.
+
         :raises ChugoError: if q has a non-finite value.
         """
-        values = q.as_array()
-        if not np.all(np.isfinite(values)):
+        key = (q.theta_a, q.theta_b, q.alpha_rear, q.alpha_middle, q.alpha_front)
+        memo = self._memo
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        if not all(math.isfinite(v) for v in key):
             raise ChugoError(f'non-finite body configuration {q}')
-        matrix, ratios, min_cos = self._inverse_arrays(values[None, :])
-        return InverseResult(matrix=matrix[0],
-                             group_ratios=dict(zip(GROUPS, ratios[0].tolist())),
-                             near_singular=bool(min_cos[0] < self.min_cos),
-                             min_abs_cos=float(min_cos[0]))
+        matrix, ratios, min_cos = self._inverse_scalar(*(float(v) for v in key))
+        matrix.setflags(write=False)
+        result = InverseResult(matrix=matrix, group_ratios=dict(zip(GROUPS, ratios)),
+                               near_singular=min_cos < self.min_cos, min_abs_cos=min_cos)
+        self._memo = (key, result)
+        return result
 
     @property
     def flat(self) -> InverseResult:

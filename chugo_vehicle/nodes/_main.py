@@ -1,6 +1,12 @@
-"""The Jazzy main every node executable shares."""
+"""The Jazzy main every node executable shares.
+
+Executor: ``CHUGO_EXECUTOR=single`` (default) spins the node with rclpy's
+``SingleThreadedExecutor``; ``CHUGO_EXECUTOR=events`` uses
+``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4). See ``docs/performance.md``.
+"""
 from __future__ import annotations
 
+import os
 import sys
 
 from chugo_vehicle.core.errors import ChugoError
@@ -11,7 +17,8 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
 
     :param node_factory: callable returning the node (called after ``rclpy.init``).
-    :param executor_factory: optional callable returning an executor; default single-threaded.
+    :param executor_factory: optional callable returning an executor; default from
+        ``CHUGO_EXECUTOR`` (:func:`default_executor`).
     :returns: the process exit code (0 on a clean stop, 1 on a configuration error).
     """
     apply_ros_environment()
@@ -23,12 +30,9 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     code = 0
     try:
         node = node_factory()
-        if executor_factory is None:
-            rclpy.spin(node)
-        else:
-            executor = executor_factory()
-            executor.add_node(node)
-            executor.spin()
+        executor = (executor_factory or default_executor)()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ChugoError as exc:
@@ -39,3 +43,15 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def default_executor():
+    """Return the executor ``CHUGO_EXECUTOR`` names (``single`` or ``events``)."""
+    kind = os.environ.get('CHUGO_EXECUTOR', 'single').strip().lower() or 'single'
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if kind != 'single':
+        raise ChugoError(f'CHUGO_EXECUTOR must be single or events, got {kind!r}')
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()

@@ -1,0 +1,74 @@
+"""The scalar K(q) path and the estimator's pruned trail search give the batch numbers."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from chugo_vehicle.core.estimator import _Trail
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.vehicle import load_vehicle
+
+REPO = Path(__file__).resolve().parent.parent
+DESCRIPTIONS = [REPO / 'config' / 'vehicle.yaml', *sorted((REPO / 'test' / 'data').rglob(
+    '*.yaml'))]
+
+
+def _kinematics():
+    out = []
+    for path in DESCRIPTIONS:
+        try:
+            out.append(Kinematics(load_vehicle(path)))
+        except Exception:       # noqa: B902 - not every yaml under test/data is a vehicle
+            continue
+    return out
+
+
+@pytest.mark.parametrize('min_cos', [0.2, 0.05])
+def test_single_inverse_is_bit_identical_to_the_batch(min_cos):
+    """inverse(q) (closed-form scalar path) equals inverse_batch row for row, exactly."""
+    rng = np.random.default_rng(3)
+    batch = np.column_stack([rng.uniform(-1.0, 1.0, (400, 2)),
+                             rng.uniform(-1.6, 1.6, (400, 3))])
+    batch[:10] = 0.0
+    batch[10:20, 2] = np.pi / 2
+    for base in _kinematics():
+        kin = Kinematics(base.vehicle, min_cos=min_cos)
+        matrices, near, min_abs = kin.inverse_batch(batch)
+        for i, row in enumerate(batch):
+            single = kin.inverse(BodyConfiguration.from_sequence(row))
+            assert np.array_equal(single.matrix, matrices[i])
+            assert single.near_singular == bool(near[i])
+            assert single.min_abs_cos == float(min_abs[i])
+
+
+def test_repeated_inverse_is_shared_and_read_only():
+    """Asking twice for the same q returns the same read-only result."""
+    kin = _kinematics()[0]
+    q = BodyConfiguration(0.1, 0.2, 0.0, 0.3, 0.4)
+    first = kin.inverse(q)
+    assert kin.inverse(q) is first
+    assert not first.matrix.flags.writeable
+
+
+def test_pruned_projection_equals_the_full_search():
+    """The trail projection with far segments pruned gives the full search's answer."""
+    rng = np.random.default_rng(5)
+    steps = rng.normal([0.003, 0.0], [0.0005, 0.002], (400, 2))
+    trail = _Trail(np.cumsum(steps, axis=0))
+    for _ in range(50):
+        pts = trail.points[rng.integers(0, 400)] + rng.normal(0.0, 0.02, (31, 2))
+        sigma_max = float(rng.uniform(0.2, trail.length))
+        got = trail.project(pts, sigma_max=sigma_max)
+        # The full search: every segment up to sigma_max, as the (m, k, 2) formula.
+        n = max(1, int(np.searchsorted(trail.arc, sigma_max, side='right')))
+        a, d = trail.points[:-1][:n], np.diff(trail.points, axis=0)[:n]
+        length2 = np.maximum(np.einsum('ij,ij->i', d, d), 1e-18)
+        rel = pts[:, None, :] - a[None, :, :]
+        u = np.clip(np.einsum('mkj,kj->mk', rel, d) / length2, 0.0, 1.0)
+        nearest = a[None, :, :] + u[..., None] * d[None, :, :]
+        dist = np.hypot(*(pts[:, None, :] - nearest).transpose(2, 0, 1))
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(len(pts))
+        sigma = trail.arc[best] + u[rows, best] * np.sqrt(length2[best])
+        assert np.array_equal(got[0], dist[rows, best])
+        assert np.array_equal(got[1], sigma)
