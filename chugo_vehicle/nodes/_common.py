@@ -1,6 +1,7 @@
 """Shared plumbing of the control nodes: QoS, parameters, message checks, diagnostics."""
 from __future__ import annotations
 
+import array
 import time
 from typing import Callable, Sequence
 
@@ -111,8 +112,16 @@ def named_values(msg, names: Sequence[str], field: str, required: bool = True):
 
     :raises ChugoError: on unknown or missing names, a length mismatch or non-finite values.
     """
+    values = getattr(msg, field)
+    expected = names if isinstance(names, tuple) else tuple(names)
+    if len(values) == len(expected) and tuple(msg.name) == expected and expected:
+        # Fast path: the names in the expected order (every well-formed message).
+        array_ = np.array(values, dtype=float)
+        if not np.isfinite(array_).all():
+            raise ChugoError(f'non-finite {field}')
+        return array_
     got = list(msg.name)
-    values = list(getattr(msg, field))
+    values = list(values)
     if not values:
         if required:
             raise ChugoError(f'{field} is empty')
@@ -155,6 +164,8 @@ class Diagnostics:
         self.warn_period_s = warn_period_s
         self.level = OK
         self.message = 'ok'
+        #: Called at the start of every report: format per-message state only once a second.
+        self.refresh: list[Callable[[], None]] = []
         self._pub = node.create_publisher(DiagnosticArray, 'diagnostics', DIAGNOSTICS_QOS)
         self._timer = node.create_timer(period_s, self.publish, clock=steady_clock())
 
@@ -183,6 +194,8 @@ class Diagnostics:
 
     def build(self) -> DiagnosticArray:
         """Return the current report (rates over the time since the last one)."""
+        for refresh in self.refresh:
+            refresh()
         now = time.monotonic()
         span = max(now - self._last, 1e-6)
         self._rates = {k: v / span for k, v in self._rate_counts.items()}
@@ -209,3 +222,11 @@ class Diagnostics:
     def publish(self) -> None:
         """Publish the current report."""
         self._pub.publish(self.build())
+
+
+def float_array(values) -> array.array:
+    """Return float64 values as the ``array.array('d')`` a message sequence field stores.
+
+    Assigning it skips the per-element type checks the generated setters run on a list.
+    """
+    return array.array('d', np.asarray(values, dtype=float).tobytes())

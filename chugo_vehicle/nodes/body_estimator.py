@@ -19,11 +19,11 @@ from sensor_msgs.msg import JointState
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
-from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.params import estimator_settings, estimator_specs
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
-                                         load_vehicle_param, named_values, OK,
+                                         float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
@@ -51,12 +51,18 @@ class BodyEstimator(Node):
         self.wheel_names = self.vehicle.wheel_names
         self._specs = estimator_specs()
         self.settings = estimator_settings(declare_all(self, self._specs))
-        self.kinematics = Kinematics(self.vehicle)
         self.estimator = ConfigurationEstimator(self.vehicle, self.settings.estimator)
         self.odometry = ConfigurationOdometry(self.vehicle)
+        # One Kinematics for the singularity flag and the odometry: its last-q memo makes
+        # the odometry's K(q) of the same sample free.
+        self.kinematics = self.odometry.kinematics
         self._rates = [AngleFilter(0.02) for _ in BodyConfiguration.NAMES]
         on_parameter_change(self, self._specs, estimator_settings, self._apply)
         self.diag = Diagnostics(self, 'wheel_states')
+        self.diag.refresh.append(self._refresh_values)
+        self._last_values = None           # (q values, trail correction) of the last update
+        self._config_msg = JointState(name=list(BodyConfiguration.NAMES))
+        self._config_msg.header.frame_id = 'base_link'
         # Recent samples per stream, oldest first: in lockstep the simulator may publish
         # wheel_states(t+1) before the bridge's joints(t) arrive, so match by stamp.
         self._joints = deque(maxlen=BUFFER)     # (t, theta_a, theta_a_rate)
@@ -166,23 +172,28 @@ class BodyEstimator(Node):
         values = q.as_array()
         rates = [f.update(t, float(v))[1] for f, v in zip(self._rates, values)]
         rates[0] = joints[2]
-        out = JointState()
+        out = self._config_msg
         out.header.stamp = header.stamp
-        out.header.frame_id = 'base_link'
-        out.name = list(BodyConfiguration.NAMES)
-        out.position = [float(v) for v in values]
-        out.velocity = [float(r) for r in rates]
-        out.effort = [1.0 if near else 0.0]
+        out.position = float_array(values)
+        out.velocity = float_array(rates)
+        out.effort = float_array([1.0 if near else 0.0])
         self._config_pub.publish(out)
         self._alpha_middle = q.alpha_middle
         self._odom_pub.publish(self._odometry_msg(header.stamp, odom, theta_b, tilt[2]))
         self.diag.count('published')
         if near:
             self.diag.count('near_singular')
-        self.diag.values['alpha_deg'] = ', '.join(f'{math.degrees(a):.1f}' for a in values[2:])
-        self.diag.values['trail_correction_m'] = f'{estimate.correction_m:.4f}'
+        self._last_values = (values, estimate.correction_m)
         self.diag.set_status(WARN if near else OK,
                              'near-singular configuration' if near else 'ok')
+
+    def _refresh_values(self):
+        """Format the last update's α and trail correction for the diagnostics report."""
+        if self._last_values is None:
+            return
+        values, correction = self._last_values
+        self.diag.values['alpha_deg'] = ', '.join(f'{math.degrees(a):.1f}' for a in values[2:])
+        self.diag.values['trail_correction_m'] = f'{correction:.4f}'
 
     def _odometry_msg(self, stamp, odom, theta_b, roll) -> Odometry:
         msg = Odometry()
@@ -194,7 +205,7 @@ class BodyEstimator(Node):
         x, y, z, w = quaternion_rpy(roll, -theta_b, odom.yaw_rad)
         o = msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = x, y, z, w
-        msg.pose.covariance = [float(c) for c in odom.pose_covariance.ravel()]
+        msg.pose.covariance = odom.pose_covariance.ravel()
         # Twist in the child frame (base_link pitches with the rear body, θb): the middle
         # axle moves along α_middle, i.e. at α_middle − θb from base_link's x axis.
         v_fwd, v_lat, _ = odom.twist
@@ -203,7 +214,7 @@ class BodyEstimator(Node):
         lin.x, lin.y, lin.z = (float(v_fwd * math.cos(rel)), float(v_lat),
                                float(v_fwd * math.sin(rel)))
         msg.twist.twist.angular.z = float(odom.twist[2])
-        msg.twist.covariance = [float(c) for c in odom.twist_covariance.ravel()]
+        msg.twist.covariance = odom.twist_covariance.ravel()
         return msg
 
 

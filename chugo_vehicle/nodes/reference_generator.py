@@ -19,7 +19,7 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.params import reference_settings, reference_specs
 from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
-                                         load_vehicle_param, named_values, OK,
+                                         float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
@@ -55,6 +55,9 @@ class ReferenceGenerator(Node):
         self.kinematics = Kinematics(self.vehicle, min_cos=self.settings.min_cos)
         on_parameter_change(self, self._specs, reference_settings, self._apply)
         self.diag = Diagnostics(self, None)
+        self.diag.refresh.append(self._refresh_values)
+        self._last_ratios = None           # group ratios of the last K(q)
+        self._out = JointState(name=list(self.kinematics.wheel_names))
         self._cmd = None             # (receipt time [s, node clock], twist)
         self._last_twist = None
         self._last_t = None
@@ -138,10 +141,9 @@ class ReferenceGenerator(Node):
         except ChugoError as exc:
             self.diag.drop('kinematics_rejected', str(exc))
             return
-        out = JointState()
+        out = self._out
         out.header.stamp = msg.header.stamp
-        out.name = list(self.kinematics.wheel_names)
-        out.velocity = [float(w) for w in omega]
+        out.velocity = float_array(omega)
         self._pub.publish(out)
         self.diag.count('published')
         if result.near_singular:
@@ -150,8 +152,13 @@ class ReferenceGenerator(Node):
                                  f'{result.min_abs_cos:.3f}): ratios clamped')
         else:
             self.diag.set_status(OK, 'ok')
-        self.diag.values['group_ratios'] = ', '.join(
-            f'{g}={k:.3f}' for g, k in result.group_ratios.items())
+        self._last_ratios = result.group_ratios
+
+    def _refresh_values(self):
+        """Format the last group ratios for the diagnostics report."""
+        if self._last_ratios is not None:
+            self.diag.values['group_ratios'] = ', '.join(
+                f'{g}={k:.3f}' for g, k in self._last_ratios.items())
 
 
 def main(args=None) -> int:

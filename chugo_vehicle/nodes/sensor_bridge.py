@@ -15,8 +15,8 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
-                                         named_values, OK, on_parameter_change, stamp_to_s,
-                                         WARN)
+                                         float_array, named_values, OK, on_parameter_change,
+                                         stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Output joint (or tilt axis) fed by each channel.
@@ -41,6 +41,10 @@ class SensorBridge(Node):
         self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', CONTROL_QOS)
         self.create_subscription(JointState, 'analog_inputs', self._on_analog, CONTROL_QOS)
         self.diag.values['filter_lag_s'] = self.settings.filter_time_constant_s
+        # Outgoing messages, built once and refilled per sample (names set once).
+        self._joints_msg = JointState(name=['joint_1', 'joint_2'])
+        self._tilt_msg = Vector3Stamped()
+        self._tilt_msg.header.frame_id = 'base_link'
 
     def _make_filters(self):
         self._filters = {ch: AngleFilter(self.settings.filter_time_constant_s,
@@ -72,21 +76,20 @@ class SensorBridge(Node):
             return
         self._last_stamp = t
         out = {OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
-        joints = JointState()
+        joints = self._joints_msg
         joints.header.stamp = msg.header.stamp
         joints.header.frame_id = msg.header.frame_id
-        joints.name = ['joint_1', 'joint_2']
-        joints.position = [out['joint_1'][0], out['joint_2'][0]]
-        joints.velocity = [out['joint_1'][1], out['joint_2'][1]]
-        tilt = Vector3Stamped()
+        joints.position = float_array([out['joint_1'][0], out['joint_2'][0]])
+        joints.velocity = float_array([out['joint_1'][1], out['joint_2'][1]])
+        tilt = self._tilt_msg
         tilt.header.stamp = msg.header.stamp
-        tilt.header.frame_id = 'base_link'
         tilt.vector.x = out['roll'][0]
         tilt.vector.y = out['pitch'][0]
         self._joints_pub.publish(joints)
         self._tilt_pub.publish(tilt)
         self.diag.count('published')
-        self.diag.set_status(OK, 'ok')
+        if self.diag.level != OK:
+            self.diag.set_status(OK, 'ok')
 
 
 def main(args=None) -> int:

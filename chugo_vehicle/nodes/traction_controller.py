@@ -26,7 +26,7 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
-                                         load_vehicle_param, named_values, OK,
+                                         float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, steady_clock,
                                          WARN)
 from chugo_vehicle.nodes._main import run_node
@@ -49,6 +49,10 @@ class TractionController(Node):
         on_parameter_change(self, self._specs, lambda v: controller_settings(v, limit),
                             self._apply)
         self.diag = Diagnostics(self, 'wheel_states')
+        self.diag.refresh.append(self._refresh_values)
+        self._last_c = None                # c of the last answer
+        self._last_age = None              # its reference's age [s]
+        self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
         self._last_answer_t = None         # stamp of the last PID update [s]
@@ -205,18 +209,29 @@ class TractionController(Node):
                 torque, c = np.zeros(n), 1.0
                 self.pid.reset()
             self._last_answer_t = t
-            self.diag.values['reference_age_s'] = f'{t - ref[0]:.4f}'
-            self.diag.set_status(OK, 'ok' if c >= 1.0 else f'saturated, c = {c:.3f}')
-        self.diag.values['c'] = f'{c:.4f}'
+            self._last_age = t - ref[0]
+            if c >= 1.0:
+                self.diag.set_status(OK, 'ok')
+            else:
+                self.diag.set_status(OK, 'saturated')      # c is added in the report
+        self._last_c = c
         if c < 1.0:
             self.diag.count('saturated_cycles')
-        msg = JointState()
+        msg = self._out
         msg.header.stamp = header.stamp
         msg.header.frame_id = header.frame_id
-        msg.name = list(self.wheel_names)
-        msg.effort = [float(x) for x in torque]
+        msg.effort = float_array(torque)
         self._pub.publish(msg)
         self.diag.count('published')
+
+    def _refresh_values(self):
+        """Format the last answer's c and reference age for the diagnostics report."""
+        if self._last_age is not None:
+            self.diag.values['reference_age_s'] = f'{self._last_age:.4f}'
+        if self._last_c is not None:
+            self.diag.values['c'] = f'{self._last_c:.4f}'
+            if self.diag.level == OK and self.diag.message == 'saturated':
+                self.diag.message = f'saturated, c = {self._last_c:.3f}'
 
 
 def main(args=None) -> int:
