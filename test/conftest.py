@@ -66,7 +66,7 @@ class NodeProcess:
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, start_new_session=True)
 
-    def stop(self, timeout: float = 10.0):
+    def stop(self, timeout: float = 30.0):
         """Stop the process with SIGINT; return (returncode, stdout, stderr)."""
         if self.proc.poll() is None:
             self.proc.send_signal(subprocess.signal.SIGINT)

@@ -171,7 +171,10 @@ def test_lockstep_waits_for_each_answer(trigger, tmp_path, node_process, probe_n
     pending, arrivals = [], []
 
     def on_state(data, info):
-        pending.append((deserialize_message(data, JointState), time.monotonic() + 0.04))
+        state = deserialize_message(data, JointState)
+        if list(state.name) != ['wheel_1'] or not len(state.position):
+            return      # a straggler of an earlier test's process, not this bag's sample
+        pending.append((state, time.monotonic() + 0.04))
         arrivals.append(time.monotonic())
 
     node.create_subscription(JointState, 'wheel_states', on_state, 10, raw=True)

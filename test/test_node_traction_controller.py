@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -63,12 +64,30 @@ def _step(probe, t, ref, omega):
     return _answer(probe, t)
 
 
+def _prime(probe, t, ref, timeout=20.0):
+    """Exchange samples until one is answered with a non-zero torque (DDS matched both ways).
+
+    Under load the first messages after discovery can be lost; the primed samples lie 1 s
+    before the test's, so the controller's PID restarts (dt beyond 10 periods) and the test
+    compares against a fresh core.
+    """
+    deadline = time.monotonic() + timeout
+    k = 0
+    while time.monotonic() < deadline and k < 80:
+        k += 1
+        answer = _step(probe, t + 0.01 * k, ref, np.zeros(7))
+        if answer is not None and np.any(np.array(answer.effort) != 0.0):
+            return True
+    return False
+
+
 def test_answers_each_sample_with_its_stamp_and_eq17(controller, prototype, repo_root):
     from chugo_vehicle.core.pid import PidGains, WheelPid
     kp, ki = _gains(repo_root)
     gains = PidGains(kp=kp, ki=ki, kd=0.0, torque_max_nm=prototype.motor.torque_limit_nm)
     core = WheelPid(7, gains)
     ref = np.array([1.0, 0.0, -1.0, 1.0, 1.0, 0.0, -1.0])
+    assert _prime(controller, 9.0, ref)
     for k in range(1, 6):
         t = 10.0 + 0.01 * k
         omega = 0.1 * k * ref
