@@ -41,6 +41,18 @@ def steady_clock() -> Clock:
 
 
 # ---------------------------------------------------------------- parameters
+def range_descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
+    """Return a descriptor with a description and an optional (low, high) range."""
+    descriptor = ParameterDescriptor(description=description)
+    if float_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(int_range[0]), to_value=int(int_range[1]), step=0)]
+    return descriptor
+
+
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     text = spec.description
     if spec.choices:

@@ -12,7 +12,6 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
@@ -29,21 +28,11 @@ from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.bag.ros_adapter import to_rclpy
 from chugo_vehicle.bag.topics import resolve_topic
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.nodes._common import range_descriptor as _descriptor
 from chugo_vehicle.nodes._main import run_node
 
 LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
 MATCH_GRACE_S = 0.3  # [s] after min_subscribers matched, before the first message
-
-
-def _descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description)
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [IntegerRange(
-            from_value=int(int_range[0]), to_value=int(int_range[1]), step=0)]
-    return descriptor
 
 
 class BagPlayer(Node):

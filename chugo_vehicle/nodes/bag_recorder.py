@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -25,18 +24,8 @@ from chugo_vehicle.bag.ros_adapter import from_rclpy, to_rclpy
 from chugo_vehicle.bag.topics import contract_qos, contract_type, select_topics
 from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.nodes._common import range_descriptor as _descriptor
 from chugo_vehicle.nodes._main import run_node
-
-
-def _descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description)
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [IntegerRange(
-            from_value=int(int_range[0]), to_value=int(int_range[1]), step=0)]
-    return descriptor
 
 
 class BagRecorder(Node):
