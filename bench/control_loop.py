@@ -259,8 +259,15 @@ def measure_core(seconds=2.0) -> dict:
     """Return references/s and PID updates/s of the ROS-free core."""
     vehicle = load_vehicle(REPO / 'config' / 'vehicle.yaml')
     kin = Kinematics(vehicle)
-    q = BodyConfiguration(0.2, 0.1, 0.0, 0.5, 0.3)
+    # Two configurations in turn, so Kinematics.inverse's last-q memo never answers.
+    configurations = [BodyConfiguration(0.2, 0.1, 0.0, 0.5, 0.3),
+                      BodyConfiguration(0.21, 0.1, 0.0, 0.5, 0.3)]
     twist = np.array([0.25, 0.0, 0.0])
+    turn = [0]
+
+    def reference():
+        turn[0] ^= 1
+        kin.wheel_references(twist, configurations[turn[0]])
     pid = WheelPid(7, PidGains(kp=0.5, ki=2.0, kd=0.0, torque_max_nm=4.0).validate())
     ref, meas = np.full(7, 3.7), np.full(7, 3.6)
 
@@ -271,7 +278,7 @@ def measure_core(seconds=2.0) -> dict:
                 func()
             count += 100
         return count / (time.perf_counter() - t0)
-    return {'references_per_s': round(rate(lambda: kin.wheel_references(twist, q)), 1),
+    return {'references_per_s': round(rate(reference), 1),
             'pid_updates_per_s': round(rate(lambda: pid.update(ref, meas, 0.01)), 1)}
 
 
@@ -283,19 +290,53 @@ def _version(name: str):
         return None
 
 
+def write_markdown(results: dict, path: Path) -> None:
+    """Write the Markdown summary of a results dict."""
+    machine = results.get('machine', {})
+    lines = ['# Control-loop benchmark', '',
+             f'executor: {results.get("executor")}, {results.get("seconds_per_rate"):g} s per '
+             f'rate; {machine.get("cpus")} CPUs, 1-min load average '
+             f'{machine.get("load_start")} at the start, {machine.get("load_end")} at the end; '
+             f'real-time overrides {machine.get("realtime_overrides")}', '',
+             'Latency = wheel_states stamp → wheel_effort_commands receipt (torque path); '
+             'reference path = stamp → wheel_references receipt; floor = the same messages '
+             'through four bare relays (same executor, QoS).', '',
+             '| rate [Hz] | load | p50 [ms] | p99 [ms] | max [ms] | missed | achieved [Hz] | '
+             'floor p50 / p99 [ms] | p99 / floor p99 | reference path p50 / p99 [ms] | '
+             'CPU % per node |',
+             '|---:|---|---:|---:|---:|---:|---:|---|---:|---|---|']
+    for rate, r in results['rates'].items():
+        cpu = ', '.join(f'{k} {v}' for k, v in r['cpu_percent'].items())
+        lines.append(f'| {rate} | {r.get("load_start")}→{r.get("load_end")} | {r["p50_ms"]} | '
+                     f'{r["p99_ms"]} | {r["max_ms"]} | {r["missed_cycles"]} | '
+                     f'{r["achieved_hz"]} | {r["floor_p50_ms"]} / {r["floor_p99_ms"]} | '
+                     f'{r.get("p99_over_floor")} | {r["reference_path_p50_ms"]} / '
+                     f'{r["reference_path_p99_ms"]} | {cpu} |')
+    lock = results.get('lockstep') or {}
+    lines += ['', f'lockstep RTF (0.09 m step, climbing profile, 100 Hz control, loop only): '
+              f'{results.get("lockstep_rtf")}; with start-up {lock.get("rtf_with_startup")} '
+              f'(sim {lock.get("sim_s")} s, loop wall {lock.get("loop_wall_s")} s, total wall '
+              f'{lock.get("wall_s_with_startup")} s, load {lock.get("load_start")}→'
+              f'{lock.get("load_end")}); CPU s per process: {lock.get("cpu_s")}', '',
+              f'core: {results["core"]}', '']
+    path.write_text('\n'.join(lines))
+
+
 def main() -> int:
     """Run every part and write the results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0)
     parser.add_argument('--rates', type=int, nargs='+', default=[100, 200, 500])
-    parser.add_argument('--executor', choices=['single', 'events'], default='single')
+    parser.add_argument('--executor', choices=['single', 'events'], default='single',
+                        help="CHUGO_EXECUTOR of the nodes and the helpers' executor")
     parser.add_argument('--skip-lockstep', action='store_true')
     parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))
     args = parser.parse_args()
     env = ros_environment(domain_id=random.randint(150, 199))
     env['CHUGO_EXECUTOR'] = args.executor
     load_start = load_average()
-    results = {'rates': {}, 'executor': args.executor, 'seconds_per_rate': args.seconds}
+    results = {'rates': {}, 'lockstep_rtf': None, 'executor': args.executor,
+               'seconds_per_rate': args.seconds}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
             print(f'rate {rate} Hz ...', flush=True)
@@ -316,20 +357,7 @@ def main() -> int:
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(results, indent=2) + '\n')
-    lines = ['# Control-loop benchmark', '', f'executor: {args.executor}, '
-             f'{args.seconds:g} s per rate', '',
-             '| rate [Hz] | p50 [ms] | p99 [ms] | max [ms] | missed | achieved [Hz] | '
-             'floor p50 / p99 [ms] | reference path p50 / p99 [ms] | CPU % per node |',
-             '|---:|---:|---:|---:|---:|---:|---|---|---|']
-    for rate, r in results['rates'].items():
-        cpu = ', '.join(f'{k} {v}' for k, v in r['cpu_percent'].items())
-        lines.append(f'| {rate} | {r["p50_ms"]} | {r["p99_ms"]} | {r["max_ms"]} | '
-                     f'{r["missed_cycles"]} | {r["achieved_hz"]} | {r["floor_p50_ms"]} / '
-                     f'{r["floor_p99_ms"]} | {r["reference_path_p50_ms"]} / '
-                     f'{r["reference_path_p99_ms"]} | {cpu} |')
-    lines += ['', f'lockstep RTF (0.09 m step, 100 Hz control): {results.get("lockstep_rtf")}',
-              '', f'core: {results["core"]}', '']
-    output.with_suffix('.md').write_text('\n'.join(lines))
+    write_markdown(results, output.with_suffix('.md'))
     print(json.dumps(results, indent=2))
     return 0
 

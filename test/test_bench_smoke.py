@@ -1,0 +1,24 @@
+"""bench/control_loop.py runs end to end (a smoke test: no timing is asserted)."""
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_control_loop_benchmark_runs(tmp_path):
+    """One short rate, no lockstep: the JSON has the stable shape of issue 7."""
+    out = tmp_path / 'x.json'
+    result = subprocess.run([sys.executable, str(REPO / 'bench' / 'control_loop.py'),
+                             '--seconds', '1', '--rates', '100', '--skip-lockstep',
+                             '--output', str(out)], capture_output=True, text=True,
+                            timeout=240)
+    assert result.returncode == 0, result.stderr[-2000:]
+    data = json.loads(out.read_text())
+    assert set(data) >= {'rates', 'lockstep_rtf', 'core', 'machine'}
+    rate = data['rates']['100']
+    assert set(rate) >= {'p50_ms', 'p99_ms', 'max_ms', 'missed_cycles', 'achieved_hz',
+                         'floor_p99_ms'}
+    assert set(data['core']) == {'references_per_s', 'pid_updates_per_s'}
+    assert out.with_suffix('.md').exists()
