@@ -248,6 +248,9 @@ def measure_lockstep(env, tmp) -> dict:
                          'sim_s': sim_s, 'wall_s_with_startup': round(wall, 2),
                          'loop_wall_s': (round(statuses[-1][0] - statuses[0][0], 2)
                                          if len(statuses) >= 2 else None),
+                         'status_first_last': ([statuses[0][1], statuses[-1][1]]
+                                               if statuses else None),
+                         'status_count': len(statuses),
                          'cpu_s': cpu_by_name, 'outcome': summary.get('outcome'),
                          'missed_cycles': summary.get('missed_cycles'),
                          'line': stdout.strip().splitlines()[-1:] if stdout else [],
@@ -326,7 +329,7 @@ def main() -> int:
     """Run every part and write the results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0)
-    parser.add_argument('--rates', type=int, nargs='+', default=[100, 200, 500])
+    parser.add_argument('--rates', type=int, nargs='*', default=[100, 200, 500])
     parser.add_argument('--executor', choices=['single', 'events'], default='single',
                         help="CHUGO_EXECUTOR of the nodes and the helpers' executor")
     parser.add_argument('--skip-lockstep', action='store_true')
