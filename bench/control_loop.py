@@ -218,7 +218,7 @@ def measure_lockstep(env, tmp) -> dict:
     cpu, names = {}, {}
     while proc.poll() is None:
         for child in _children(proc.pid):
-            names.setdefault(child, _comm(child))
+            names[child] = _comm(child)      # re-read: right after fork it is still chugo's
             value = _cpu_seconds(child)
             if value == value:
                 cpu[child] = value
