@@ -330,7 +330,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0)
     parser.add_argument('--rates', type=int, nargs='*', default=[100, 200, 500])
-    parser.add_argument('--executor', choices=['single', 'events'], default='single',
+    parser.add_argument('--executor', choices=['single', 'events'], default='events',
                         help="CHUGO_EXECUTOR of the nodes and the helpers' executor")
     parser.add_argument('--skip-lockstep', action='store_true')
     parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))

@@ -1,8 +1,8 @@
 """The Jazzy main every node executable shares.
 
-Executor: ``CHUGO_EXECUTOR=single`` (default) spins the node with rclpy's
-``SingleThreadedExecutor``; ``CHUGO_EXECUTOR=events`` uses
-``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4). See ``docs/performance.md``.
+Executor: ``CHUGO_EXECUTOR=events`` (default) spins the node with
+``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4), ``CHUGO_EXECUTOR=single`` with rclpy's
+``SingleThreadedExecutor``. See ``docs/performance.md``.
 """
 from __future__ import annotations
 
@@ -32,7 +32,13 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
         node = node_factory()
         executor = (executor_factory or default_executor)()
         executor.add_node(node)
-        executor.spin()
+        if executor_factory is None and type(executor).__name__ == 'EventsExecutor':
+            # rclpy 7.1.6: EventsExecutor.spin() busy-loops at 100 % CPU (measured, even for
+            # a bare node with one timer) and runs no callbacks; spin_once does not.
+            while rclpy.ok(context=node.context):
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ChugoError as exc:
@@ -47,7 +53,7 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
 
 def default_executor():
     """Return the executor ``CHUGO_EXECUTOR`` names (``single`` or ``events``)."""
-    kind = os.environ.get('CHUGO_EXECUTOR', 'single').strip().lower() or 'single'
+    kind = os.environ.get('CHUGO_EXECUTOR', 'events').strip().lower() or 'events'
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
