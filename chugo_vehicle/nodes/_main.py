@@ -1,8 +1,9 @@
 """The Jazzy main every node executable shares.
 
-Executor: ``CHUGO_EXECUTOR=events`` (default) spins the node with
+Executor of the four control nodes: ``CHUGO_EXECUTOR=events`` (default) spins them with
 ``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4), ``CHUGO_EXECUTOR=single`` with rclpy's
-``SingleThreadedExecutor``. See ``docs/performance.md``.
+``SingleThreadedExecutor``. Every other node (simulator, bag nodes) keeps the single-threaded
+one. See ``docs/performance.md``.
 """
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ import sys
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.ros_env import apply_ros_environment
+
+#: The nodes (by node name) whose executor ``CHUGO_EXECUTOR`` chooses (default: events).
+CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
+                 'traction_controller')
 
 
 def run_node(node_factory, args=None, executor_factory=None) -> int:
@@ -30,11 +35,14 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     code = 0
     try:
         node = node_factory()
-        executor = (executor_factory or default_executor)()
+        if executor_factory is None:
+            executor = default_executor(node.get_name() in CONTROL_NODES)
+        else:
+            executor = executor_factory()
         executor.add_node(node)
         if executor_factory is None and type(executor).__name__ == 'EventsExecutor':
-            # rclpy 7.1.6: EventsExecutor.spin() busy-loops at 100 % CPU (measured, even for
-            # a bare node with one timer) and runs no callbacks; spin_once does not.
+            # The installed rclpy's EventsExecutor.spin() busy-loops at 100 % CPU (measured,
+            # even for a bare node with one timer); spin_once does not.
             while rclpy.ok(context=node.context):
                 executor.spin_once(timeout_sec=0.1)
         else:
@@ -51,9 +59,11 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     return code
 
 
-def default_executor():
-    """Return the executor ``CHUGO_EXECUTOR`` names (``single`` or ``events``)."""
-    kind = os.environ.get('CHUGO_EXECUTOR', 'events').strip().lower() or 'events'
+def default_executor(control_node: bool = True):
+    """Return the executor of a node: ``CHUGO_EXECUTOR`` for a control node, else single."""
+    kind = 'single'
+    if control_node:
+        kind = os.environ.get('CHUGO_EXECUTOR', 'events').strip().lower() or 'events'
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
