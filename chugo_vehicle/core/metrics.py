@@ -158,6 +158,13 @@ def _longest_run(flags: np.ndarray, t: np.ndarray) -> float:
     return float(longest)
 
 
+def _forward_positive(run: RunSeries):
+    """Return (ω, ω_ref) sign-corrected so that a forward push is positive."""
+    signs = np.asarray(run.signs, dtype=float)
+    return (np.asarray(run.omega, dtype=float) * signs,
+            np.asarray(run.omega_ref, dtype=float) * signs)
+
+
 def evaluate(run: RunSeries, *, min_speed_rad_s: float = 0.5, t_start: float = 0.0,
              contact_force_n: float = 1.0) -> Evaluation:
     """Compute the paper's measures and the extra ones for one run.
@@ -168,9 +175,7 @@ def evaluate(run: RunSeries, *, min_speed_rad_s: float = 0.5, t_start: float = 0
     """
     run.validate()
     t = np.asarray(run.t, dtype=float)
-    signs = np.asarray(run.signs, dtype=float)
-    push = np.asarray(run.omega, dtype=float) * signs          # forward-positive ω
-    push_ref = np.asarray(run.omega_ref, dtype=float) * signs
+    push, push_ref = _forward_positive(run)
     mask = (np.abs(push) > min_speed_rad_s) & (np.abs(push_ref) > min_speed_rad_s) \
         & (t >= t_start)[:, None]
     slip = _table(slip_ratio(push, np.asarray(run.reference_speed)[:, None],
@@ -199,9 +204,7 @@ def evaluate(run: RunSeries, *, min_speed_rad_s: float = 0.5, t_start: float = 0
 
 def ratio_over_time(run: RunSeries, measure: str, *, min_speed_rad_s: float = 0.5):
     """Return (t, {group: mean |ratio| [percent] per sample}) for plots like Fig. 14."""
-    signs = np.asarray(run.signs, dtype=float)
-    push = np.asarray(run.omega, dtype=float) * signs
-    push_ref = np.asarray(run.omega_ref, dtype=float) * signs
+    push, push_ref = _forward_positive(run)
     if measure == 'slip':
         ratios = slip_ratio(push, np.asarray(run.reference_speed)[:, None], run.wheel_radius_m)
     elif measure == 'disturbance':

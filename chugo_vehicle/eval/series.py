@@ -20,6 +20,7 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.metrics import RunSeries
 from chugo_vehicle.core.vehicle import VehicleDescription
 
@@ -65,7 +66,10 @@ def read_topics(path: str | Path, topics: Iterable[str] = TOPICS) -> dict:
         with open(mcap_path, 'rb') as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
             try:
-                for _schema, channel, message, decoded in reader.iter_decoded_messages():
+                # decode only the wanted topics (bags name them with or without the '/')
+                names = sorted(wanted | {'/' + t for t in wanted})
+                for _schema, channel, message, decoded in reader.iter_decoded_messages(
+                        topics=names):
                     name = channel.topic.lstrip('/')
                     if name in wanted:
                         stamp = _stamp_ns(decoded) if hasattr(decoded, 'header') \
@@ -169,7 +173,7 @@ def load_run(path: str | Path, vehicle: VehicleDescription) -> RecordedRun:
         x_position=np.array(rows['x']))
     est = data['body_configuration']
     true_cfg = _by_stamp(data['sim/body_configuration'])
-    order = ('theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front')
+    order = BodyConfiguration.NAMES
     cfg_t, cfg, cfg_true = [], [], []
     t0 = rows['t'][0]
     for stamp, msg in sorted(est, key=lambda e: e[0]):
@@ -189,7 +193,7 @@ def load_run(path: str | Path, vehicle: VehicleDescription) -> RecordedRun:
 def configuration_error(run: RecordedRun) -> dict:
     """Return RMS and max |error| [deg] of each estimated configuration value vs truth."""
     out = {}
-    names = ('theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front')
+    names = BodyConfiguration.NAMES
     if run.configuration.size == 0:
         return out
     err = np.degrees(run.configuration - run.configuration_true)
