@@ -20,7 +20,6 @@ import os
 from pathlib import Path
 import platform
 import random
-import signal
 import subprocess
 import sys
 import tempfile
@@ -31,6 +30,7 @@ import numpy as np
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
 from chugo_vehicle.core.pid import PidGains, WheelPid
 from chugo_vehicle.core.vehicle import load_vehicle
+from chugo_vehicle.process import stop_group
 from chugo_vehicle.ros_env import ros_environment
 
 REPO = Path(__file__).resolve().parent.parent
@@ -70,14 +70,7 @@ class Processes:
     def stop(self, names=None, timeout=10.0):
         """Stop the named processes (all by default)."""
         for name in names or list(self.procs):
-            proc = self.procs.pop(name)
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+            stop_group(self.procs.pop(name), timeout)
 
 
 def _latency_stats(published, received, seconds) -> dict:
@@ -226,12 +219,7 @@ def measure_lockstep(env, tmp) -> dict:
     stdout, _ = proc.communicate()
     wall = time.monotonic() - start
     load_end = load_average()
-    os.killpg(listener.pid, signal.SIGINT)
-    try:
-        listener.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        os.killpg(listener.pid, signal.SIGKILL)
-        listener.wait()
+    stop_group(listener, 10.0)
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     statuses = json.loads(status_path.read_text())['status'] if status_path.exists() else []
     rtf = None

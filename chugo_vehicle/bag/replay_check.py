@@ -10,9 +10,7 @@ sample by sample. No rclpy here: the nodes run as processes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import tempfile
@@ -22,6 +20,7 @@ from chugo_vehicle.bag.compare import compare_topic
 from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.paths import config_path
+from chugo_vehicle.process import stop_group
 from chugo_vehicle.ros_env import ros_environment
 
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
@@ -53,17 +52,6 @@ def _exe(name: str) -> str:
     if not path.exists():
         raise ChugoError(f'{name} is not installed in {sys.prefix}')
     return str(path)
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode
 
 
 def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: int = 0,
@@ -117,11 +105,11 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
             time.sleep(0.1)
         player_exit = player.returncode
         time.sleep(0.5)
-        if _stop(recorder) != 0:
+        if stop_group(recorder) != 0:
             raise ChugoError('the recorder of the live outputs failed')
     finally:
         for proc in procs:
-            _stop(proc)
+            stop_group(proc)
     live = open_bag(output)
     comparisons = tuple(compare_topic(reference, live, topic, field)
                         for topic, field in COMPARED)
