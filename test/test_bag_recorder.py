@@ -227,7 +227,13 @@ def test_disk_full_stops_with_a_clear_error(tmp_path, probe_node):
 
 def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_process,
                                                              probe_node):
-    """3000 messages as fast as possible, then SIGINT at once: the queue is drained."""
+    """3000 messages as fast as possible, then SIGINT once acknowledged: nothing is lost.
+
+    "Delivered" means acknowledged by the recorder's reliable keep-all reader (the
+    publisher's wait_for_all_acked); those samples sit in the middleware until the recorder
+    takes them, so the stop has to drain them all, not just what its callbacks reached.
+    """
+    from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
     node, spin = probe_node
@@ -239,7 +245,8 @@ def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_proc
     msg = JointState(name=[f'wheel_{i}' for i in range(1, 8)], position=[1.0] * 7)
     for _ in range(3000):
         publisher.publish(msg)
+    assert publisher.wait_for_all_acked(Duration(seconds=30))
     code, _, err = recorder.stop()
     assert code == 0, err
     assert 'taken at stop' in err
-    assert open_bag(output).message_count >= 2990
+    assert open_bag(output).message_count == 3000

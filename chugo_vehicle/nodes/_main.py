@@ -8,7 +8,9 @@ one. See ``docs/performance.md``.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.ros_env import apply_ros_environment
@@ -21,6 +23,12 @@ CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
 def run_node(node_factory, args=None, executor_factory=None) -> int:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
 
+    rclpy's own signal handlers are replaced by ones that only ask the spin loop to stop, so
+    a stop always lands between two callbacks: a message the executor has taken is always
+    handed to its callback (rclpy's handler could raise ``KeyboardInterrupt`` between the
+    take and the callback, and the recorder lost that message). A second signal during the
+    shutdown falls back to Python's default behaviour.
+
     :param node_factory: callable returning the node (called after ``rclpy.init``).
     :param executor_factory: optional callable returning an executor; default from
         ``CHUGO_EXECUTOR`` (:func:`default_executor`).
@@ -29,8 +37,11 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     apply_ros_environment()
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args)
+    stop = StopRequest()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop.install()
     node = None
     code = 0
     try:
@@ -40,23 +51,52 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
         else:
             executor = executor_factory()
         executor.add_node(node)
-        if executor_factory is None and type(executor).__name__ == 'EventsExecutor':
-            # The installed rclpy's EventsExecutor.spin() busy-loops at 100 % CPU (measured,
-            # even for a bare node with one timer); spin_once does not.
-            while rclpy.ok(context=node.context):
-                executor.spin_once(timeout_sec=0.1)
-        else:
-            executor.spin()
+        # spin_once in a loop, not spin(): the stop flag is checked between callbacks, and
+        # the installed rclpy's EventsExecutor.spin() busy-loops at 100 % CPU (measured,
+        # even for a bare node with one timer); spin_once does not.
+        while not stop.requested and rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ChugoError as exc:
         print(f'error: {exc}', file=sys.stderr)
         code = 1
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+            stop.restore()
     return code
+
+
+class StopRequest:
+    """SIGINT/SIGTERM handlers that set a flag instead of raising inside a callback."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.requested = False
+        self._previous = {}
+
+    def install(self) -> None:
+        """Install the handlers (main thread only; elsewhere a no-op)."""
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in self.SIGNALS:
+            self._previous[signum] = signal.signal(signum, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:  # a second signal: stop waiting for a clean shutdown
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before :meth:`install`."""
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous.clear()
 
 
 def default_executor(control_node: bool = True):
