@@ -1,8 +1,17 @@
 """Environment every ROS process of the project runs with (DDS on loopback only)."""
 from __future__ import annotations
 
+import fcntl
 import os
+from pathlib import Path
 import sys
+import tempfile
+
+#: Domain ids handed out by :func:`reserve_domain_id`: test sessions and graph runs.
+SESSION_DOMAINS = range(10, 110)
+RUN_DOMAINS = range(110, 230)
+
+_held = {}  # domain id -> open lock file, kept for the life of this process
 
 
 def ros_environment(domain_id: int | None = None, base: dict | None = None) -> dict:
@@ -27,3 +36,43 @@ def ros_environment(domain_id: int | None = None, base: dict | None = None) -> d
 def apply_ros_environment(domain_id: int | None = None) -> None:
     """Apply :func:`ros_environment` to this process (call before ``rclpy.init``)."""
     os.environ.update(ros_environment(domain_id))
+
+
+def reserve_domain_id(domains: range = RUN_DOMAINS, lock_dir: Path | None = None) -> int:
+    """Return a ROS domain id no other process of this machine holds, and hold it.
+
+    Each id is a lock file (``fcntl.flock``) in a shared temporary directory; this process
+    keeps it locked until it exits (the kernel frees it even after ``kill -9``), so parallel
+    test sessions, ``chugo run`` graphs and replay checks never share a domain. The search
+    starts at a pid-salted place; when every id is held the salted one is returned unlocked.
+    """
+    directory = Path(lock_dir or Path(tempfile.gettempdir()) / 'chugo_ros_domains')
+    ids = list(domains)
+    start = os.getpid() % len(ids)
+    try:
+        directory.mkdir(mode=0o777, parents=True, exist_ok=True)
+    except OSError:
+        return ids[start]
+    for offset in range(len(ids)):
+        domain = ids[(start + offset) % len(ids)]
+        if domain in _held:
+            continue
+        try:
+            handle = open(directory / f'{domain}.lock', 'a')
+        except OSError:
+            continue
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _held[domain] = handle
+        return domain
+    return ids[start]
+
+
+def release_domain_id(domain: int) -> None:
+    """Give back an id from :func:`reserve_domain_id` before this process exits."""
+    handle = _held.pop(domain, None)
+    if handle is not None:
+        handle.close()

@@ -10,7 +10,11 @@ import time
 import pytest
 
 # Set before anything imports rclpy: DDS on loopback only, one domain per test session.
-SESSION_DOMAIN_ID = int(os.environ.get('CHUGO_TEST_DOMAIN_ID', 10 + os.getpid() % 200))
+if os.environ.get('CHUGO_TEST_DOMAIN_ID'):
+    SESSION_DOMAIN_ID = int(os.environ['CHUGO_TEST_DOMAIN_ID'])
+else:  # held (lock file) until the session ends, so parallel sessions never share it
+    from chugo_vehicle.ros_env import reserve_domain_id, SESSION_DOMAINS
+    SESSION_DOMAIN_ID = reserve_domain_id(SESSION_DOMAINS)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(SESSION_DOMAIN_ID)
 if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):

@@ -1,22 +1,21 @@
 """Lockstep replay of a recorded run into fresh control nodes reproduces its outputs.
 
-A flat run (4 s sim) is recorded through the full graph, then its sensor topics are replayed
-into freshly started control nodes, the player waiting after each ``wheel_states`` sample
-for the live ``wheel_effort_commands`` answer (as the simulator does). The first two stages
-must be reproduced bit for bit; ``wheel_references`` and ``wheel_effort_commands`` within the
-bounds below. They are not exact because ``chugo run`` publishes an unstamped ``cmd_vel``
-heading correction at 20 Hz of wall time, which the reference generator takes as "latest",
-and the controller's integrators carry the difference on (measured on this machine:
-1.2e-7 rad/s and 0.12 N·m).
+A flat run (4 s sim, heading hold off so every command has the same value) is recorded
+through the full graph, then its sensor topics are replayed into freshly started control
+nodes on a domain of their own, the player waiting after each ``wheel_states`` sample for
+the live ``wheel_effort_commands`` answer (as the simulator does). The first two stages
+must be reproduced bit for bit; ``wheel_references`` and ``wheel_effort_commands`` within
+the bounds below (measured on this machine: references identical, torques within
+0.12 N·m, first differing by ~4e-6 N·m at one sample that the integrators then carry on;
+the cause of that first difference is not pinned down).
 
-The simulator publishes its first sample as soon as it is up, and DDS sometimes matches its
-writers with the recorder's readers only 1-3 s later (the control nodes are matched in
-time); a replay cannot reproduce inputs that were never recorded, so such a recording is
-retried, and if all attempts start late only the sample-for-sample answering is checked.
+If a recording still lacks the run's first samples (the simulator waits for every expected
+subscriber, so this should not happen), it is retried, and if all attempts start late only
+the sample-for-sample answering is checked.
 """
 import subprocess
 
-from conftest import executable, SESSION_DOMAIN_ID
+from conftest import executable
 import pytest
 
 from chugo_vehicle.bag.compare import compare_topic
@@ -34,7 +33,7 @@ def _record_run(directory):
     from chugo_vehicle.bag.cdr import header_stamp_ns
     bag = directory / 'flat'
     run = subprocess.run([executable('chugo'), 'run', 'flat', '--controller', 'proposed',
-                          '--profile', 'climbing', '--record', str(bag)],
+                          '--profile', 'climbing', '--heading-gain', '0', '--record', str(bag)],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     first = next(open_bag(bag).messages(['/analog_inputs']))
@@ -47,8 +46,10 @@ def test_lockstep_replay_reproduces_references_and_commands(tmp_path):
         bag, first_ns = _record_run(tmp_path / f'attempt_{attempt}')
         if first_ns <= 20_000_000:
             break
+    # A domain of its own (reserved): nodes still stopping from earlier tests of this
+    # session once fed it extra analog_inputs under load (12 extra samples).
     result = run_replay_check(bag, controller='proposed', output=tmp_path / 'live',
-                              domain_id=SESSION_DOMAIN_ID, timeout_s=240)
+                              timeout_s=240)
     assert result.player_exit == 0
     references, commands = result.comparisons
     for comparison in (references, commands):  # every recorded sample was answered live

@@ -21,7 +21,7 @@ from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.process import stop_group
-from chugo_vehicle.ros_env import ros_environment
+from chugo_vehicle.ros_env import release_domain_id, reserve_domain_id, ros_environment
 
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
@@ -54,11 +54,16 @@ def _exe(name: str) -> str:
     return str(path)
 
 
-def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: int = 0,
-                     timeout_s: float = 600.0, answer_timeout_s: float = 2.0,
-                     sync_topics=('wheel_effort_commands',), strict: bool = False,
-                     trigger: str = 'wheel_states', log=None) -> ReplayResult:
-    """Replay ``bag`` into freshly started control nodes; compare their outputs."""
+def run_replay_check(bag, controller: str = 'proposed', output=None,
+                     domain_id: int | None = None, timeout_s: float = 600.0,
+                     answer_timeout_s: float = 2.0, sync_topics=('wheel_effort_commands',),
+                     strict: bool = False, trigger: str = 'wheel_states',
+                     log=None) -> ReplayResult:
+    """Replay ``bag`` into freshly started control nodes; compare their outputs.
+
+    ``domain_id`` None reserves a free domain (:func:`~chugo_vehicle.ros_env.reserve_domain_id`)
+    for the replay, so nodes left over from earlier runs cannot feed it.
+    """
     reference = open_bag(bag)
     missing = [t for t, _ in COMPARED if t not in reference.topics]
     if missing or '/wheel_states' not in reference.topics:
@@ -68,6 +73,11 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
     if controller != 'oracle' and 'sim/body_configuration' in inputs:
         inputs.remove('sim/body_configuration')  # only the oracle model reads ground truth
     output = Path(output) if output else Path(tempfile.mkdtemp(prefix='replay_')) / 'live'
+    cmd_vel = reference.topics.get('/cmd_vel')  # chugo run records TwistStamped commands
+    stamped_cmd_vel = cmd_vel is not None and cmd_vel.type_name.endswith('TwistStamped')
+    reserved = domain_id is None
+    if reserved:
+        domain_id = reserve_domain_id()
     env = ros_environment(domain_id)
     params = str(config_path('controller.yaml'))
     sink = log if log is not None else subprocess.DEVNULL
@@ -83,6 +93,8 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
     try:
         for name in CONTROL_NODES:
             extra = ['-p', f'model:={controller}'] if name == 'reference_generator' else []
+            if name == 'reference_generator' and stamped_cmd_vel:
+                extra += ['-p', 'use_stamped_cmd_vel:=true']
             start(name, '--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
                   *extra)
         recorder = start('bag_recorder', '--ros-args', '-p', f'output:={output}',
@@ -110,6 +122,8 @@ def run_replay_check(bag, controller: str = 'proposed', output=None, domain_id: 
     finally:
         for proc in procs:
             stop_group(proc)
+        if reserved:
+            release_domain_id(domain_id)
     live = open_bag(output)
     comparisons = tuple(compare_topic(reference, live, topic, field)
                         for topic, field in COMPARED)

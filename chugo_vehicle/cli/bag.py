@@ -62,7 +62,7 @@ def add_parser(subparsers) -> None:
     check.add_argument('--output', '-o', default='', metavar='DIR',
                        help='where to record the live outputs (default: a temp dir)')
     check.add_argument('--domain', type=int, default=None,
-                       help='ROS domain for the replay (default: pid-salted 110..229)')
+                       help='ROS domain for the replay (default: a free one of 110..229)')
     check.add_argument('--sync', nargs='+', default=['wheel_effort_commands'], metavar='TOPIC',
                        help='recorded outputs the replay waits for (default '
                             'wheel_effort_commands, as the simulator does)')
@@ -164,9 +164,9 @@ def run_record(args) -> int:
 
 def run_replay_check(args) -> int:
     """Replay a run in lockstep into the control nodes; exit 0 if reproduced within tolerance."""
-    import os
     from chugo_vehicle.bag.replay_check import format_result, run_replay_check as check
-    domain = args.domain if args.domain is not None else 110 + os.getpid() % 120
+    from chugo_vehicle.ros_env import reserve_domain_id
+    domain = args.domain if args.domain is not None else reserve_domain_id()
     if not 0 <= domain <= 232:
         raise ChugoError(f'--domain must be in 0..232, not {domain}')
     result = check(args.bag, controller=args.controller, output=args.output or None,

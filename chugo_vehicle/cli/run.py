@@ -14,7 +14,6 @@ import json
 import math
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -25,12 +24,14 @@ import yaml
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.paths import config_path
-from chugo_vehicle.ros_env import ros_environment
+from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
 CONTROLLERS = ('proposed', 'fixed', 'oracle')
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
+CMD_VEL_EVERY_SAMPLES = 5        # once the simulator runs: one cmd_vel per 5 samples (20 Hz sim)
+CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
 
 
 class _Stop(Exception):
@@ -74,8 +75,8 @@ def _domain_id() -> int:
         if not 0 <= value <= 232:
             raise ChugoError(f'CHUGO_DOMAIN_ID must be in 0..232, got {value}')
         return value
-    # Away from the small ids people pick by hand; pid-salted so parallel runs differ.
-    return 110 + (os.getpid() + random.randrange(1000)) % 120
+    # Away from the small ids people pick by hand; held until this process exits.
+    return reserve_domain_id()
 
 
 def _validate(args, scenarios) -> None:
@@ -211,7 +212,7 @@ class _Watcher:
     def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticStatus
-        from geometry_msgs.msg import Twist
+        from geometry_msgs.msg import TwistStamped
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -225,8 +226,12 @@ class _Watcher:
         self.values = {}
         self.node.create_subscription(DiagnosticStatus, 'sim/scenario_status',
                                       self._on_status, qos)
-        self._cmd_pub = self.node.create_publisher(Twist, 'cmd_vel', qos)
-        self._twist = Twist()
+        # TwistStamped, stamped with the sample it was computed from (the reference
+        # generator runs with use_stamped_cmd_vel and applies it from the next sample on).
+        self._cmd_pub = self.node.create_publisher(TwistStamped, 'cmd_vel', qos)
+        self._cmd_msg = TwistStamped()
+        self._cmd_msg.header.frame_id = 'base_link'
+        self._twist = self._cmd_msg.twist
         self._twist.linear.x, self._twist.linear.y, self._twist.angular.z = \
             (float(v) for v in command)
         self._publish_cmd = publish_cmd
@@ -241,12 +246,15 @@ class _Watcher:
                                       lambda m: self._on_configuration(m, True), qos)
         # The driver keeps the heading it started with (as sim/harness.py's tracker does):
         # it looks at the vehicle (sim/odom), it is not part of the controller under test.
+        # Once samples flow it publishes on the simulator's samples, not on wall time, so a
+        # lockstep run gets the same commands at the same samples whatever the machine's
+        # speed (runs repeat and replay sample for sample).
         self._heading_gain = heading_gain if command[2] == 0.0 else 0.0
         self._yaw0 = None
         self._yaw = None
-        if self._heading_gain > 0.0:
-            from nav_msgs.msg import Odometry
-            self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+        self._samples = 0
+        from nav_msgs.msg import Odometry
+        self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
 
     def _on_configuration(self, msg, truth: bool) -> None:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -282,6 +290,12 @@ class _Watcher:
         self._yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
         if self._yaw0 is None:
             self._yaw0 = self._yaw
+        self._samples += 1
+        # samples 5, 10, ...: never stamp 0, which TwistStamped reads as "unstamped"
+        if self._publish_cmd and self._samples % CMD_VEL_EVERY_SAMPLES == 0:
+            self._cmd_msg.header.stamp = msg.header.stamp
+            self._command()
+            self._publish()
 
     def _command(self):
         if self._heading_gain > 0.0 and self._yaw is not None:
@@ -289,22 +303,35 @@ class _Watcher:
             self._twist.angular.z = max(-1.0, min(1.0, self._heading_gain * error))
         return self._twist
 
+    def _publish(self) -> None:
+        self._cmd_pub.publish(self._cmd_msg)
+        self._last_cmd = time.monotonic()
+
     def _on_status(self, msg) -> None:
         self.status = msg.message
         self.values = {kv.key: kv.value for kv in msg.values}
+
+    def cmd_matched(self) -> int:
+        """Return how many subscriptions our cmd_vel publisher is matched with."""
+        return self._cmd_pub.get_subscription_count()
 
     def subscribers(self, topic: str) -> int:
         """Return how many subscriptions ``topic`` has in the graph."""
         return self.node.count_subscribers(topic)
 
     def spin(self, seconds: float) -> None:
-        """Process callbacks for ``seconds``, publishing cmd_vel at its rate."""
+        """Process callbacks for ``seconds``; keep cmd_vel alive while no samples arrive.
+
+        Before the first sample cmd_vel goes out at 20 Hz wall time (so the first reference
+        already has it); afterwards on every fifth sample (:meth:`_on_odom`), and only when
+        samples stall is the last command repeated unchanged.
+        """
         end = time.monotonic() + seconds
         while True:
             now = time.monotonic()
-            if self._publish_cmd and now - self._last_cmd >= CMD_VEL_PERIOD_S:
-                self._cmd_pub.publish(self._command())
-                self._last_cmd = now
+            period = CMD_VEL_PERIOD_S if self._samples == 0 else CMD_VEL_STALL_S
+            if self._publish_cmd and now - self._last_cmd >= period:
+                self._publish()  # before the first sample: stamp 0 = "now"
             if now >= end:
                 return
             self.executor.spin_once(timeout_sec=min(0.01, end - now))
@@ -312,9 +339,9 @@ class _Watcher:
     def close(self) -> None:
         """Publish a zero twist and shut the context down."""
         try:
-            from geometry_msgs.msg import Twist
+            from geometry_msgs.msg import TwistStamped
             if self._publish_cmd:
-                self._cmd_pub.publish(Twist())
+                self._cmd_pub.publish(TwistStamped())
             self.executor.shutdown(timeout_sec=0.5)
             self.node.destroy_node()
         finally:
@@ -352,6 +379,8 @@ def run(args) -> int:
             overrides = ['use_sim_time:=true']
             if name == 'reference_generator':
                 overrides.append(f'model:={args.controller}')
+                if not args.no_cmd_vel:  # our driver stamps each command with its sample
+                    overrides.append('use_stamped_cmd_vel:=true')
             if name == 'traction_controller' and args.realtime:
                 overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
             graph.start(name, _node_args(controller_yaml, *overrides))
@@ -368,10 +397,19 @@ def run(args) -> int:
         _wait(lambda: watcher.subscribers('wheel_states') >= listeners
               and watcher.subscribers('analog_inputs') >= 1
               and watcher.subscribers('body_configuration') >= 1
-              and watcher.subscribers('wheel_references') >= 1, watcher, graph, 30.0,
-              'the control nodes did not come up')
+              and watcher.subscribers('wheel_references') >= 1
+              # matched TwistStamped readers: the reference generator, and the recorder
+              # once it has switched from the contract's Twist to what we publish
+              and (args.no_cmd_vel or watcher.cmd_matched() >= listeners - 1),
+              watcher, graph, 30.0, 'the control nodes did not come up')
         watcher.spin(0.5)
-        graph.start('vehicle_sim', _sim_args(args) + ['-p', f'min_subscribers:={listeners}'])
+        # analog_inputs: the sensor bridge and the recorder (a recorder alone once let the
+        # first samples go out before the bridge was matched, so runs started differently)
+        graph.start('vehicle_sim', _sim_args(args) + [
+            '-p', f'min_subscribers:={listeners}',
+            '-p', f'min_analog_subscribers:={listeners - 1}',
+            # and this run's driver (sim/odom: heading hold, samples; ground truth: α error)
+            '-p', f'min_truth_subscribers:={listeners - 1}'])
         while True:
             watcher.spin(0.1)
             outcome, _ = _outcome(watcher.status)

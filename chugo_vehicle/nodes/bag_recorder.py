@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,8 +46,13 @@ class BagRecorder(Node):
         self._skipped = set()
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self.subscribe_contract_topics()
-        self.create_timer(self.config.discovery_period_s, self.discover)
-        self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due)
+        # Wall-clock timers: with use_sim_time a ROS-clock timer would not fire before the
+        # first /clock, so a topic whose type differs from the contract's (cmd_vel as
+        # TwistStamped) was never re-subscribed in a lockstep run that waits for it.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.config.discovery_period_s, self.discover, clock=steady)
+        self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due,
+                          clock=steady)
         what = 'every topic' if self.config.all_topics else ', '.join(self.wanted)
         self.get_logger().info(f'recording to {self.writer.mcap_path}: {what}')
 
@@ -90,7 +96,7 @@ class BagRecorder(Node):
         """Subscribe to wanted topics with publishers; adapt type or QoS where they differ."""
         if self.writer.closed:
             return
-        for topic, types in self.get_topic_names_and_types():
+        for topic, _ in self.get_topic_names_and_types():
             if topic in self._skipped:
                 continue
             if not self.config.all_topics and topic not in self.wanted:
@@ -98,6 +104,9 @@ class BagRecorder(Node):
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue  # wait for a publisher, so its QoS and type are known
+            # the publishers' types only: our own contract-typed subscription (e.g. Twist on
+            # a cmd_vel published as TwistStamped) must not make the topic look ambiguous
+            types = sorted({info.topic_type for info in publishers})
             offered = [from_rclpy(info.qos_profile) for info in publishers]
             current = self._recording.get(topic)
             if current is not None:

@@ -1,13 +1,21 @@
 """reference_generator: cmd_vel + body configuration → wheel_references through K(q).
 
 Each ``body_configuration`` sample (``sim/body_configuration`` in the ``oracle`` model) is the
-trigger: the latest ``cmd_vel`` (zero if older than ``cmd_vel_timeout_s`` on the node clock)
-goes through K(q) (eq. 15 with the corrected eq. 16 of the kinematics core) and the seven
-ω_ref are published on ``wheel_references`` with the configuration sample's stamp. ``fixed``
-uses the flat K whatever q is (the paper's baseline).
+trigger: the command in effect (zero if older than ``cmd_vel_timeout_s``) goes through K(q)
+(eq. 15 with the corrected eq. 16 of the kinematics core) and the seven ω_ref are published
+on ``wheel_references`` with the configuration sample's stamp. ``fixed`` uses the flat K
+whatever q is (the paper's baseline).
+
+Which command is in effect: with plain ``Twist`` the latest received, its age taken on the
+node clock at receipt. With ``use_stamped_cmd_vel`` (``TwistStamped``) a command stamped s
+takes effect from the first sample stamped after s and its age is the sample's stamp minus
+s, so a lockstep run applies each command at the same sample however fast the machine is
+(the first sample also takes a command stamped at its own stamp). A zero stamp means
+"unstamped": in effect at once, its age taken on the node clock as for ``Twist``.
 """
 from __future__ import annotations
 
+from collections import deque
 import math
 
 from geometry_msgs.msg import Twist, TwistStamped
@@ -22,6 +30,9 @@ from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, 
                                          float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
+
+#: Stamped commands kept while waiting for the sample they take effect at.
+CMD_QUEUE = 50
 
 
 def limit_twist(twist: np.ndarray, previous: np.ndarray | None, dt_s: float,
@@ -59,6 +70,8 @@ class ReferenceGenerator(Node):
         self._last_ratios = None           # group ratios of the last K(q)
         self._out = JointState(name=list(self.kinematics.wheel_names))
         self._cmd = None             # (receipt time [s, node clock], twist)
+        # (stamp [s] or None if zero, receipt [s, node clock], twist), in arrival order
+        self._stamped = deque(maxlen=CMD_QUEUE)
         self._last_twist = None
         self._last_t = None
         self._pub = self.create_publisher(JointState, 'wheel_references', CONTROL_QOS)
@@ -81,7 +94,10 @@ class ReferenceGenerator(Node):
 
     # ---------------------------------------------------------------- cmd_vel
     def _on_cmd_stamped(self, msg: TwistStamped):
-        self._on_cmd(msg.twist)
+        stamp = stamp_to_s(msg.header.stamp)
+        twist = self._on_cmd(msg.twist)
+        if twist is not None:
+            self._stamped.append((stamp if stamp > 0.0 else None, self._now_s(), twist))
 
     def _on_cmd(self, msg: Twist):
         self.diag.tick('cmd_vel')
@@ -90,13 +106,31 @@ class ReferenceGenerator(Node):
         s = self.settings
         if not (np.all(np.isfinite(twist)) and all(math.isfinite(v) for v in rest)):
             self.diag.drop('bad_cmd_vel', 'non-finite cmd_vel')
-            return
+            return None
         if np.max(np.abs(twist[:2])) > s.cmd_linear_max_mps or \
                 abs(twist[2]) > s.cmd_angular_max_radps:
             self.diag.drop('bad_cmd_vel', f'cmd_vel {twist} beyond cmd_linear_max_mps / '
                            'cmd_angular_max_radps')
-            return
+            return None
         self._cmd = (self._now_s(), twist)
+        return twist
+
+    def _stamped_command(self, t: float, first: bool):
+        """Return (age [s], twist) of the stamped command in effect at sample ``t``, or None.
+
+        The last-arrived eligible command wins: unstamped, or stamped before ``t`` (at ``t``
+        too for the first sample). Commands that arrived before it are dropped.
+        """
+        chosen = None
+        for index, (stamp, _, _) in enumerate(self._stamped):
+            if stamp is None or stamp < t or (first and stamp <= t):
+                chosen = index
+        if chosen is None:
+            return None
+        for _ in range(chosen):
+            self._stamped.popleft()
+        stamp, receipt, twist = self._stamped[0]
+        return (t - stamp if stamp is not None else self._now_s() - receipt), twist
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -122,17 +156,23 @@ class ReferenceGenerator(Node):
         if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
             self.diag.drop('out_of_order', f'stamp {t:.4f} s not after {self._last_t:.4f} s')
             return
-        dt = 0.0 if self._last_t is None else t - self._last_t
+        first = self._last_t is None
+        dt = 0.0 if first else t - self._last_t
         self._last_t = t
         s = self.settings
         twist = np.zeros(3)
-        if self._cmd is None:
+        if s.use_stamped_cmd_vel:
+            command = self._stamped_command(t, first)
+        else:
+            command = None if self._cmd is None else (self._now_s() - self._cmd[0],
+                                                      self._cmd[1])
+        if command is None:
             self.diag.values['cmd_vel'] = 'none yet'
-        elif self._now_s() - self._cmd[0] > s.cmd_vel_timeout_s:
+        elif command[0] > s.cmd_vel_timeout_s:
             self.diag.count('cmd_vel_timeouts')
             self.diag.values['cmd_vel'] = 'timed out: zero references'
         else:
-            twist = self._cmd[1]
+            twist = command[1]
             self.diag.values['cmd_vel'] = 'fresh'
         twist = limit_twist(twist, self._last_twist, dt, s)
         self._last_twist = twist

@@ -40,6 +40,8 @@ class SimNodeParams:
     lockstep_timeout_s: float = 0.5
     graph_wait_s: float = 5.0
     min_subscribers: int = 1
+    min_analog_subscribers: int = 1
+    min_truth_subscribers: int = 0
     step_height_m: float | None = None
     slope_angle_deg: float | None = None
     slope_height_m: float | None = None
@@ -67,6 +69,10 @@ PARAMETERS = {
                      (0.0, 60.0)),
     'min_subscribers': (1, 'lockstep: wheel_states subscribers (controller, estimator, '
                         'recorder, ...) to wait for before sample 0', (0, 100)),
+    'min_analog_subscribers': (1, 'lockstep: analog_inputs subscribers (sensor bridge, '
+                               'recorder, ...) to wait for before sample 0', (0, 100)),
+    'min_truth_subscribers': (0, 'lockstep: sim/odom and sim/body_configuration subscribers '
+                              '(a driver, recorder, ...) to wait for before sample 0', (0, 100)),
     'step_height_m': (-1.0, 'step height override [m]; < 0 keeps the scenario value',
                       (-1.0, 1.0)),
     'slope_angle_deg': (-1.0, 'slope angle override [deg]; < 0 keeps the scenario value',
@@ -115,6 +121,8 @@ def validate(raw: dict) -> SimNodeParams:
         physics_rate_hz=float(raw['physics_rate_hz']),
         lockstep_timeout_s=float(raw['lockstep_timeout_s']),
         graph_wait_s=float(raw['graph_wait_s']), min_subscribers=int(raw['min_subscribers']),
+        min_analog_subscribers=int(raw['min_analog_subscribers']),
+        min_truth_subscribers=int(raw['min_truth_subscribers']),
         step_height_m=optional('step_height_m'), slope_angle_deg=optional('slope_angle_deg'),
         slope_height_m=optional('slope_height_m'),
         wheel_model=str(raw['wheel_model']).strip() or None, wheel_mu=optional('wheel_mu'),
@@ -229,7 +237,11 @@ def _make_node_class():
         def _on_start_timer(self):
             now = time.monotonic()
             ready = self._wheel_pub.get_subscription_count() >= self.params.min_subscribers and \
-                self._analog_pub.get_subscription_count() > 0 and \
+                self._analog_pub.get_subscription_count() >= \
+                self.params.min_analog_subscribers and \
+                min(self._odom_pub.get_subscription_count(),
+                    self._config_pub.get_subscription_count()) >= \
+                self.params.min_truth_subscribers and \
                 self.count_publishers('wheel_effort_commands') > 0
             if ready and self._graph_ready_since is None:
                 self._graph_ready_since = now
