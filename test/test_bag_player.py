@@ -198,3 +198,23 @@ def test_lockstep_waits_for_each_answer(trigger, tmp_path, node_process, probe_n
     # Timed replay would take 0.38 s; each answer comes 40 ms after its sample.
     assert min(b - a for a, b in zip(arrivals, arrivals[1:])) >= 0.035
     assert 'lockstep: 20 answers' in err and '0 missed' in err
+
+
+def test_stamp_ordered_puts_a_late_logged_sample_before_the_next_one():
+    """A sensor sample logged after the next wheel sample is replayed before it."""
+    import struct
+    from types import SimpleNamespace
+    from chugo_vehicle.nodes.bag_player import stamp_ordered
+
+    def message(topic, log_ms, stamp_ms=None):
+        data = b'\x00\x01\x00\x00' if stamp_ms is None else \
+            b'\x00\x01\x00\x00' + struct.pack('<iI', 0, stamp_ms * 1_000_000) + b'\0' * 4
+        return SimpleNamespace(topic=topic, log_time_ns=log_ms * 1_000_000, data=data)
+
+    logged = [message('/wheel_states', 10, 10), message('/wheel_states', 20, 20),
+              message('/analog_inputs', 20, 10), message('/robot_description', 20),
+              message('/analog_inputs', 30, 20)]
+    order = [(m.topic, m.log_time_ns // 1_000_000) for m in stamp_ordered(iter(logged))]
+    assert order == [('/wheel_states', 10), ('/analog_inputs', 20), ('/wheel_states', 20),
+                     ('/robot_description', 20), ('/analog_inputs', 30)]
+    assert list(stamp_ordered(iter(logged), window=0)) == logged  # no look-ahead: log order

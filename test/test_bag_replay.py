@@ -1,13 +1,15 @@
 """Lockstep replay of a recorded run into fresh control nodes reproduces its outputs.
 
-A flat run (4 s sim, heading hold off so every command has the same value) is recorded
-through the full graph, then its sensor topics are replayed into freshly started control
-nodes on a domain of their own, the player waiting after each ``wheel_states`` sample for
-the live ``wheel_effort_commands`` answer (as the simulator does). The first two stages
-must be reproduced bit for bit; ``wheel_references`` and ``wheel_effort_commands`` within
-the bounds below (measured on this machine: references identical, torques within
-0.12 N·m, first differing by ~4e-6 N·m at one sample that the integrators then carry on;
-the cause of that first difference is not pinned down).
+A flat run (4 s sim, the driver's heading hold on) is recorded through the full graph, then
+its sensor topics are replayed into freshly started control nodes on a domain of their
+own, the player waiting after each ``wheel_states`` sample for the live
+``wheel_effort_commands`` answer (as the simulator does). The first two stages must be
+reproduced bit for bit; ``wheel_references`` and ``wheel_effort_commands`` within the bounds
+below. Measured on this machine since the simulator waits for the driver's stamped
+commands and the player no longer runs ahead of an answer: every reference and every
+torque bit-identical (403 / 403). The bounds leave room for the two waits that are still
+timed — a command must reach the reference generator before the next sample does, and the
+controller waits at most 0.2 s (wall) for the previous sample's reference.
 
 If a recording still lacks the run's first samples (the simulator waits for every expected
 subscriber, so this should not happen), it is retried, and if all attempts start late only
@@ -33,7 +35,7 @@ def _record_run(directory):
     from chugo_vehicle.bag.cdr import header_stamp_ns
     bag = directory / 'flat'
     run = subprocess.run([executable('chugo'), 'run', 'flat', '--controller', 'proposed',
-                          '--profile', 'climbing', '--heading-gain', '0', '--record', str(bag)],
+                          '--profile', 'climbing', '--record', str(bag)],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     first = next(open_bag(bag).messages(['/analog_inputs']))

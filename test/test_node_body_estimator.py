@@ -69,12 +69,11 @@ def test_uniform_slope_configuration_and_odometry(estimator, prototype):
     speed = 0.25
     omega = _forward_wheels(prototype, speed)
     n = 50
-    for k in range(n):
-        _publish_sample(estimator, 50.0 + 0.01 * k, 0.0, slope, omega)
-        estimator.spin(0.004)
     configs = estimator.received['body_configuration']
     odoms = estimator.received['odom']
-    assert estimator.spin_until(lambda: len(configs) >= n and len(odoms) >= n)
+    for k in range(n):  # one sample at a time: a starved node may drop from a depth-10 queue
+        _publish_sample(estimator, 50.0 + 0.01 * k, 0.0, slope, omega)
+        assert estimator.spin_until(lambda: len(configs) >= k + 1 and len(odoms) >= k + 1)
     assert [round(stamp_s(m), 6) for m in configs] == [round(50.0 + 0.01 * k, 6)
                                                        for k in range(n)]
     last = configs[-1]

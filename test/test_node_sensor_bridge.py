@@ -68,11 +68,10 @@ def test_filter_lags_a_ramp_by_its_time_constant(bridge):
     joints = bridge.received['passive_joint_states']
     rate = 0.5          # [rad/s]
     n = 60
-    for k in range(n):
+    for k in range(n):  # one sample at a time: a starved node may drop from a depth-10 queue
         t = 200.0 + 0.01 * k
         pub.publish(_analog(t, _volts(rate * 0.01 * k, 0.0, 0.0, 0.0)))
-        bridge.spin(0.003)
-    assert bridge.spin_until(lambda: len(joints) >= n)
+        assert bridge.spin_until(lambda: len(joints) >= k + 1)
     # After 0.6 s (30 τ) the filtered ramp trails the true one by about τ·rate = 0.01 rad.
     true = rate * 0.01 * (n - 1)
     lag = (true - joints[-1].position[0]) / rate

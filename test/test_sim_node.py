@@ -178,3 +178,56 @@ def test_vehicle_sim_exits_cleanly_when_the_scenario_ends(ros_context, node_proc
     assert final.level == DiagnosticStatus.ERROR
     values = {kv.key: kv.value for kv in final.values}
     assert int(values['missed_cycles']) > 100
+
+
+def test_lockstep_waits_for_the_promised_driver_command(ros_context, node_process):
+    """With lockstep_cmd_period_s the sample after a crossing waits for cmd_vel of its stamp."""
+    from geometry_msgs.msg import TwistStamped
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    proc = node_process('vehicle_sim', '--ros-args', '-p', 'scenario:=flat',
+                        '-p', 'lockstep_timeout_s:=5.0', '-p', 'lockstep_cmd_period_s:=0.05',
+                        '-p', 'exit_on_end:=false')
+    node = rclpy.create_node('sim_cmd_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    samples = []
+    node.create_subscription(JointState, 'wheel_states', samples.append, reliable)
+    effort = node.create_publisher(JointState, 'wheel_effort_commands', reliable)
+    cmd = node.create_publisher(TwistStamped, 'cmd_vel', reliable)
+
+    def spin():
+        executor.spin_once(timeout_sec=0.02)
+
+    def answer(sample):
+        msg = JointState(name=WHEELS, effort=[0.0] * 7)
+        msg.header.stamp = sample.header.stamp
+        effort.publish(msg)
+
+    def stamp_ns(sample):
+        return sample.header.stamp.sec * 1_000_000_000 + sample.header.stamp.nanosec
+
+    try:
+        assert wait_for(lambda: cmd.get_subscription_count() > 0 and samples, 30.0, spin)
+        for k in range(5):  # samples 0..40 ms: torques alone advance it
+            assert wait_for(lambda: len(samples) > k, 5.0, spin)
+            answer(samples[k])
+        assert wait_for(lambda: len(samples) > 5, 5.0, spin)
+        assert stamp_ns(samples[5]) == 50_000_000
+        answer(samples[5])                      # 50 ms crosses the period: it must wait
+        wait_for(lambda: len(samples) > 6, 1.0, spin)
+        assert len(samples) == 6
+        promised = TwistStamped()
+        promised.header.stamp = samples[5].header.stamp
+        cmd.publish(promised)
+        assert wait_for(lambda: len(samples) > 6, 5.0, spin)
+        assert stamp_ns(samples[6]) == 60_000_000
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    code, _, err = proc.stop()
+    assert code == 0 and 'Traceback' not in err, err

@@ -35,7 +35,12 @@ class TopicComparison:
 
 
 def stamped_values(reader: BagReader, topic: str, field: str) -> dict[int, tuple]:
-    """Return ``{header stamp [ns]: field values}`` of a topic (the last message per stamp)."""
+    """Return ``{header stamp [ns]: field values}`` of a topic (the first message per stamp).
+
+    The first, because a later message can share the stamp without answering that sample:
+    the controller's sensor watchdog stamps its zero command with the node clock, which a
+    stopped replay or run leaves at the last sample's stamp.
+    """
     info = reader.topics.get(topic)
     if info is None:
         raise ChugoError(f'{reader.path}: no topic {topic}')
@@ -46,8 +51,9 @@ def stamped_values(reader: BagReader, topic: str, field: str) -> dict[int, tuple
         raise ChugoError(f'cannot decode {topic} [{info.type_name}]')
     out = {}
     for message in reader.messages([topic]):
-        value = getattr(decoder(message.data), field)
-        out[header_stamp_ns(message.data)] = tuple(float(v) for v in value)
+        stamp = header_stamp_ns(message.data)
+        if stamp not in out:
+            out[stamp] = tuple(float(v) for v in getattr(decoder(message.data), field))
     return out
 
 

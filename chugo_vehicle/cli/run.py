@@ -30,7 +30,7 @@ CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
 CONTROLLERS = ('proposed', 'fixed', 'oracle')
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
-CMD_VEL_EVERY_SAMPLES = 5        # once the simulator runs: one cmd_vel per 5 samples (20 Hz sim)
+CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
 CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
 
 
@@ -198,6 +198,8 @@ def _sim_args(args) -> list[str]:
         overrides.append(f'{key}:={args.height!r}')
     if args.angle is not None:
         overrides.append(f'slope_angle_deg:={args.angle!r}')
+    if not args.no_cmd_vel:  # lockstep waits for our driver's stamped commands too
+        overrides.append(f'lockstep_cmd_period_s:={CMD_VEL_SIM_PERIOD_NS / 1e9!r}')
     # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node
     # reads that file itself, so only overrides go on its command line.
     argv = ['--ros-args']
@@ -253,6 +255,7 @@ class _Watcher:
         self._yaw0 = None
         self._yaw = None
         self._samples = 0
+        self._last_odom_ns = None
         from nav_msgs.msg import Odometry
         self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
 
@@ -291,8 +294,13 @@ class _Watcher:
         if self._yaw0 is None:
             self._yaw0 = self._yaw
         self._samples += 1
-        # samples 5, 10, ...: never stamp 0, which TwistStamped reads as "unstamped"
-        if self._publish_cmd and self._samples % CMD_VEL_EVERY_SAMPLES == 0:
+        # On the samples that cross a multiple of CMD_VEL_SIM_PERIOD_NS (never stamp 0, which
+        # TwistStamped reads as "unstamped"); the simulator, told the same period, waits
+        # for this command before the next sample, so every run applies it at the same one.
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        previous, self._last_odom_ns = self._last_odom_ns, stamp_ns
+        if self._publish_cmd and previous is not None and \
+                stamp_ns // CMD_VEL_SIM_PERIOD_NS > previous // CMD_VEL_SIM_PERIOD_NS:
             self._cmd_msg.header.stamp = msg.header.stamp
             self._command()
             self._publish()
@@ -425,7 +433,8 @@ def run(args) -> int:
         outcome, reason = _outcome(watcher.status)
         summary.update(outcome=outcome, reason=reason, status=watcher.status,
                        **{k: watcher.values.get(k) for k in
-                          ('t_s', 'progress_m', 'missed_cycles', 'rejected_commands',
+                          ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
+                           'rejected_commands',
                            'profile', 'wheel_mu', 'steps')})
         if summary.get('profile') is None:
             summary['profile'] = args.profile

@@ -8,6 +8,7 @@ warning.
 """
 from __future__ import annotations
 
+import heapq
 import sys
 import time
 
@@ -176,6 +177,8 @@ class BagPlayer(Node):
                                      to_rclpy(playback_profile(topic.offered_qos_profiles)),
                                      raw=True)
         self._cursor = iter(self.reader.messages(wanted + self.lockstep_topics))
+        if self.config.lockstep_trigger:
+            self._cursor = stamp_ordered(self._cursor)
         self._waiting = None  # (topic, stamp [ns], wall deadline [ns], recorded bytes)
         self._expected = []  # strict: every recorded answer (stamp [ns], topic, bytes), sorted
         if self.config.lockstep_strict:
@@ -236,8 +239,11 @@ class BagPlayer(Node):
                 if message is not None and message.topic in self.lockstep_topics:
                     self._remember_recorded(message)
                     continue
+                # wait before anything logged later, and always before the next trigger
+                # (a sim-time recorder can log two samples with the same coarse log time)
                 if self._awaiting and (message is None or
-                                       message.log_time_ns > self._awaiting_log_ns):
+                                       message.log_time_ns > self._awaiting_log_ns or
+                                       message.topic == self._trigger):
                     topic, stamp = self._awaiting.pop(0)
                     self._waiting = (topic, stamp,
                                      now + int(self.config.lockstep_timeout_s * 1e9),
@@ -277,7 +283,9 @@ class BagPlayer(Node):
                 self._waiting = (message.topic, stamp,
                                  now + int(self.config.lockstep_timeout_s * 1e9), message.data)
                 continue
-            if self.clock_publisher is not None and message.log_time_ns != self._last_clock_ns:
+            if self.clock_publisher is not None and (self._last_clock_ns is None or
+                                                     message.log_time_ns > self._last_clock_ns):
+                # only forwards: stamp_ordered() may hand out a slightly older log time
                 self.clock_publisher.publish(Clock(clock=_stamp(message.log_time_ns)))
                 self._last_clock_ns = message.log_time_ns
             self._publishers_by_topic[message.topic].publish(message.data)
@@ -333,6 +341,32 @@ class BagPlayer(Node):
         self._report_problems()
         if self.playback.finished:
             self._done_ns = now
+
+
+#: Messages looked ahead by :func:`stamp_ordered`.
+REORDER_WINDOW = 1024
+
+
+def stamp_ordered(messages, window: int = REORDER_WINDOW):
+    """Yield ``messages`` (log-time order) in causal order within a look-ahead window.
+
+    A recorder logs in its own receive order, which across topics need not be the order the
+    graph produced them in: the sensor sample of t−1 can be logged after the wheel sample of
+    t that a lockstep replay stops at, and would then be held back behind the answer that
+    needs it. Each message is keyed by the earlier of its log time and its header stamp (log
+    time when it has no header), ties kept in log order.
+    """
+    heap = []
+    for sequence, message in enumerate(messages):
+        try:
+            key = min(message.log_time_ns, header_stamp_ns(message.data))
+        except ChugoError:
+            key = message.log_time_ns
+        heapq.heappush(heap, (key, sequence, message))
+        if len(heap) > window:
+            yield heapq.heappop(heap)[2]
+    while heap:
+        yield heapq.heappop(heap)[2]
 
 
 def _stamp(ns: int) -> Time:

@@ -42,6 +42,7 @@ class SimNodeParams:
     min_subscribers: int = 1
     min_analog_subscribers: int = 1
     min_truth_subscribers: int = 0
+    lockstep_cmd_period_s: float = 0.0
     step_height_m: float | None = None
     slope_angle_deg: float | None = None
     slope_height_m: float | None = None
@@ -73,6 +74,9 @@ PARAMETERS = {
                                'recorder, ...) to wait for before sample 0', (0, 100)),
     'min_truth_subscribers': (0, 'lockstep: sim/odom and sim/body_configuration subscribers '
                               '(a driver, recorder, ...) to wait for before sample 0', (0, 100)),
+    'lockstep_cmd_period_s': (0.0, 'lockstep: also wait for a cmd_vel (TwistStamped) stamped '
+                              'with each sample that crosses a multiple of this period [s] '
+                              '(a driver that promises one); 0 = off', (0.0, 10.0)),
     'step_height_m': (-1.0, 'step height override [m]; < 0 keeps the scenario value',
                       (-1.0, 1.0)),
     'slope_angle_deg': (-1.0, 'slope angle override [deg]; < 0 keeps the scenario value',
@@ -96,7 +100,7 @@ def validate(raw: dict) -> SimNodeParams:
         return None if value < 0.0 else value
 
     for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s', 'graph_wait_s',
-                 'step_height_m',
+                 'step_height_m', 'lockstep_cmd_period_s',
                  'slope_angle_deg', 'slope_height_m', 'wheel_mu'):
         value = raw[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -123,6 +127,7 @@ def validate(raw: dict) -> SimNodeParams:
         graph_wait_s=float(raw['graph_wait_s']), min_subscribers=int(raw['min_subscribers']),
         min_analog_subscribers=int(raw['min_analog_subscribers']),
         min_truth_subscribers=int(raw['min_truth_subscribers']),
+        lockstep_cmd_period_s=float(raw['lockstep_cmd_period_s']),
         step_height_m=optional('step_height_m'), slope_angle_deg=optional('slope_angle_deg'),
         slope_height_m=optional('slope_height_m'),
         wheel_model=str(raw['wheel_model']).strip() or None, wheel_mu=optional('wheel_mu'),
@@ -196,6 +201,9 @@ def _make_node_class():
             self.missed_cycles = 0
             self.rejected_commands = 0
             self.stale_commands = 0       # valid, but answering an older sample
+            self.missed_cmd_vel = 0       # promised driver commands that did not come
+            self._torque_ready = False    # lockstep: this sample's torques are applied
+            self._cmd_stamps = set()      # stamps [ns] of driver commands received
             self._ended_published = False
             reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -213,6 +221,11 @@ def _make_node_class():
                                                      reliable)
             self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
                                      reliable)
+            self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
+                if self.params.mode == 'lockstep' else 0
+            if self._cmd_period_ns > 0:
+                from geometry_msgs.msg import TwistStamped
+                self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_vel, reliable)
             self._steady = Clock(clock_type=ClockType.STEADY_TIME)
             period = self.params.lockstep_timeout_s if self.params.mode == 'lockstep' \
                 else 1.0 / self.params.control_rate_hz
@@ -295,21 +308,54 @@ def _make_node_class():
             if stamp_ns != self.sim.sample().stamp_ns or self.sim.status.ended:
                 self.stale_commands += 1     # a late answer: the timeout handled its sample
                 return
+            if self._torque_ready:
+                self.stale_commands += 1     # a second answer to this sample
+                return
             self.sim.apply_torques(tau)
+            self._torque_ready = True
+            self._advance_if_answered()
+
+        def _on_cmd_vel(self, msg):
+            stamp = msg.header.stamp
+            self._cmd_stamps.add(stamp.sec * 1_000_000_000 + stamp.nanosec)
+            if self._torque_ready:
+                self._advance_if_answered()
+
+        def _needs_cmd(self, stamp_ns: int) -> bool:
+            """Return whether the driver promised a command stamped with this sample."""
+            period = self._cmd_period_ns
+            step_ns = int(round(1e9 / self.params.control_rate_hz))
+            return period > 0 and stamp_ns > 0 and \
+                stamp_ns // period > (stamp_ns - step_ns) // period
+
+        def _advance_if_answered(self):
+            """Step once this sample has its torques and, if promised, its driver command."""
+            stamp_ns = self.sim.sample().stamp_ns
+            if self._needs_cmd(stamp_ns) and stamp_ns not in self._cmd_stamps:
+                return
+            self._cmd_stamps = {s for s in self._cmd_stamps if s > stamp_ns}
             self._advance()
 
         def _on_timer(self):
             if self.sim.status.ended:
                 return
             if self.params.mode == 'lockstep':
-                self.missed_cycles += 1
-                self.get_logger().warn(
-                    f'no command for t = {self.sim.t_s:.3f} s within '
-                    f'{self.params.lockstep_timeout_s} s: holding the last one '
-                    f'({self.missed_cycles} missed)', throttle_duration_sec=5.0)
+                if self._torque_ready:
+                    self.missed_cmd_vel += 1
+                    self.get_logger().warn(
+                        f'no cmd_vel stamped t = {self.sim.t_s:.3f} s within '
+                        f'{self.params.lockstep_timeout_s} s: going on without it '
+                        f'({self.missed_cmd_vel} missed)', throttle_duration_sec=5.0)
+                else:
+                    self.missed_cycles += 1
+                    self.get_logger().warn(
+                        f'no command for t = {self.sim.t_s:.3f} s within '
+                        f'{self.params.lockstep_timeout_s} s: holding the last one '
+                        f'({self.missed_cycles} missed)', throttle_duration_sec=5.0)
             self._advance()
 
         def _advance(self):
+            self._torque_ready = False
             sample = self.sim.step()
             self._publish(sample)
             if self.params.mode == 'lockstep':
@@ -361,6 +407,7 @@ def _make_node_class():
                       'missed_cycles': str(self.missed_cycles),
                       'rejected_commands': str(self.rejected_commands),
                       'stale_commands': str(self.stale_commands),
+                      'missed_cmd_vel': str(self.missed_cmd_vel),
                       'wheel_mu': f'{self.sim.config.wheel_mu:g}'}
             msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
             self._status_pub.publish(msg)
