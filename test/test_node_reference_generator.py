@@ -156,6 +156,33 @@ def test_twist_stamped_and_limits(ros_context, node_process, repo_root, prototyp
         probe.close()
 
 
+def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
+        ros_context, node_process, repo_root, prototype):
+    """A TwistStamped stamped s is used from the first sample after s, whenever it came."""
+    from geometry_msgs.msg import TwistStamped
+    from node_helpers import stamp
+    from chugo_vehicle.core.kinematics import Kinematics
+    probe = _start(ros_context, node_process, repo_root, 'use_stamped_cmd_vel:=true')
+    try:
+        flat = [0.0] * 5
+        first = _reference_for(probe, 20.0, flat)          # no command yet: zero
+        assert first is not None and not any(first.velocity)
+        msg = TwistStamped()
+        msg.header.stamp = stamp(20.05)
+        msg.twist.linear.x = 0.2
+        probe.publisher(None, 'cmd_vel').publish(msg)
+        probe.spin(0.2)                                     # it has arrived ...
+        same = _reference_for(probe, 20.05, flat)           # ... but is not in effect yet
+        assert same is not None and not any(same.velocity)
+        after = _reference_for(probe, 20.06, flat)
+        expected, _ = Kinematics(prototype).wheel_references([0.2, 0.0, 0.0])
+        np.testing.assert_allclose(after.velocity, expected, atol=1e-9)
+        late = _reference_for(probe, 20.6, flat)            # 0.55 s old > cmd_vel_timeout_s
+        assert late is not None and not any(late.velocity)
+    finally:
+        probe.close()
+
+
 def test_near_singular_configuration_is_bounded_and_reported(generator, prototype):
     from node_helpers import diagnostic_values
     from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics

@@ -331,8 +331,9 @@ class _Watcher:
         """Process callbacks for ``seconds``; keep cmd_vel alive while no samples arrive.
 
         Before the first sample cmd_vel goes out at 20 Hz wall time (so the first reference
-        already has it); afterwards on every fifth sample (:meth:`_on_odom`), and only when
-        samples stall is the last command repeated unchanged.
+        already has it); afterwards on the samples that cross a multiple of 50 ms of sim
+        time (:meth:`_on_odom`), and only when samples stall is the last command repeated
+        unchanged.
         """
         end = time.monotonic() + seconds
         while True:

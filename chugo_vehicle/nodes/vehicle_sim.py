@@ -317,6 +317,8 @@ def _make_node_class():
 
         def _on_cmd_vel(self, msg):
             stamp = msg.header.stamp
+            if len(self._cmd_stamps) > 1000:  # stamps far ahead of the simulation: garbage
+                self._cmd_stamps.clear()
             self._cmd_stamps.add(stamp.sec * 1_000_000_000 + stamp.nanosec)
             if self._torque_ready:
                 self._advance_if_answered()
