@@ -23,6 +23,7 @@ import time
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.nodes._main import StopRequest
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
@@ -35,7 +36,7 @@ CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the la
 
 
 class _Stop(Exception):
-    """Raised by the SIGTERM handler to unwind like Ctrl-C."""
+    """Raised from the spin loop once SIGINT or SIGTERM asked for a stop."""
 
 
 def add_parser(subparsers) -> None:
@@ -211,7 +212,8 @@ def _sim_args(args) -> list[str]:
 class _Watcher:
     """The run's own rclpy node: cmd_vel publisher and scenario-status listener."""
 
-    def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0):
+    def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0,
+                 stop=None):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import TwistStamped
@@ -219,7 +221,13 @@ class _Watcher:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        from rclpy.signals import SignalHandlerOptions
+        # Our own handlers (StopRequest) set a flag that spin() turns into _Stop; rclpy's
+        # would raise KeyboardInterrupt anywhere — once inside a destructor, where Python
+        # swallowed it and the run went on.
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.stop = stop
         self.node = rclpy.create_node('chugo_run', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -337,6 +345,8 @@ class _Watcher:
         """
         end = time.monotonic() + seconds
         while True:
+            if self.stop is not None and self.stop.requested:
+                raise _Stop()
             now = time.monotonic()
             period = CMD_VEL_PERIOD_S if self._samples == 0 else CMD_VEL_STALL_S
             if self._publish_cmd and now - self._last_cmd >= period:
@@ -378,12 +388,13 @@ def run(args) -> int:
     graph = Graph(env, args.verbose)
     watcher = None
     start = time.monotonic()
-    previous_term = signal.signal(signal.SIGTERM, _raise_stop)
+    stop = StopRequest()  # SIGINT / SIGTERM → a flag the spin loop turns into _Stop
+    stop.install()
     summary = {'scenario': args.scenario, 'controller': args.controller, 'seed': args.seed,
                'domain_id': domain, 'profile': args.profile}
     code = 0
     try:
-        watcher = _Watcher(domain, command, not args.no_cmd_vel, args.heading_gain)
+        watcher = _Watcher(domain, command, not args.no_cmd_vel, args.heading_gain, stop)
         for name in CONTROL_NODES:
             overrides = ['use_sim_time:=true']
             if name == 'reference_generator':
@@ -447,11 +458,13 @@ def run(args) -> int:
         summary.update(outcome='error', reason=str(exc))
         code = 1
     finally:
+        # the children are stopped in order (SIGINT, SIGKILL after 8 s): not interruptible
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         tails = graph.stop()
         if watcher is not None:
             watcher.close()
-        signal.signal(signal.SIGTERM, previous_term)
+        stop.restore()
     summary['wall_s'] = round(time.monotonic() - start, 3)
     if args.record:
         summary['bag'] = str(args.record)
@@ -470,10 +483,6 @@ def run(args) -> int:
           + f' at t = {summary.get("t_s")} s sim, progress {summary.get("progress_m")} m, '
           f'missed cycles {summary.get("missed_cycles")}, wall {summary["wall_s"]:.1f} s')
     return 0
-
-
-def _raise_stop(signum, frame):
-    raise _Stop()
 
 
 def _wait(predicate, watcher, graph, timeout_s, why) -> None:
