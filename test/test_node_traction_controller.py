@@ -104,6 +104,7 @@ def test_common_saturation_keeps_direction(controller, prototype, repo_root):
     ref = np.array([150.0, 0.0, -150.0, 100.0, 50.0, 25.0, -150.0])   # huge errors
     raw = kp * ref + ki * ref * 0.01                                 # eq. (17), first period
     assert np.max(np.abs(raw)) > tau_max
+    assert _prime(controller, 19.0, np.ones(7))     # 1 s before: the PID starts afresh
     answer = _step(controller, 20.01, ref, np.zeros(7))
     effort = np.array(answer.effort)
     assert np.max(np.abs(effort)) == pytest.approx(tau_max)        # τmax reached, never passed
@@ -150,6 +151,7 @@ def test_garbage_wheel_states_are_not_answered(controller, bad):
 
 def test_runtime_gains(controller, prototype):
     limit = prototype.motor.torque_limit_nm
+    assert _prime(controller, 49.0, np.ones(7))     # 1 s before: the PID starts afresh
     results = controller.set_parameters('traction_controller', {'torque_max_nm': limit + 1})
     assert not results[0].successful                # above the motor limit
     results = controller.set_parameters('traction_controller', {'kp': -1.0})
@@ -166,15 +168,16 @@ def test_runtime_gains(controller, prototype):
 
 def test_silent_wheel_states_give_one_zero_torque_command(controller):
     from node_helpers import diagnostic_values, stamp_s
-    answer = _step(controller, 60.01, np.ones(7), np.zeros(7))
-    assert answer is not None and np.any(np.array(answer.effort) != 0.0)
+    # answered with a non-zero torque (primed: under load a first reference can be lost)
+    assert _prime(controller, 60.0, np.ones(7))
     box = controller.received['wheel_effort_commands']
     n = len(box)
+    last = stamp_s(box[-1])
     controller.spin(0.6)                           # > sensor_timeout_s = 0.25 s of silence
     extra = box[n:]
     assert len(extra) == 1                         # one zero command, not a stream
     assert list(extra[0].effort) == [0.0] * 7
-    assert stamp_s(extra[0]) != pytest.approx(60.01)   # stamped with the node clock
+    assert stamp_s(extra[0]) != pytest.approx(last)    # stamped with the node clock
     diags = controller.received['diagnostics']
     assert controller.spin_until(lambda: int(diagnostic_values(
         diags, 'traction_controller').get('sensor_timeouts', 0)) >= 1, 5.0)
