@@ -19,7 +19,6 @@ import json
 import os
 from pathlib import Path
 import platform
-import random
 import subprocess
 import sys
 import tempfile
@@ -31,7 +30,7 @@ from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
 from chugo_vehicle.core.pid import PidGains, WheelPid
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.process import stop_group
-from chugo_vehicle.ros_env import ros_environment
+from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / 'bench' / 'results'
@@ -194,7 +193,7 @@ def measure_lockstep(env, tmp) -> dict:
     discovery, graph wait) and shutdown are excluded. CPU seconds per child process are
     sampled while it runs, to show where the time goes.
     """
-    domain = random.randint(200, 229)
+    domain = reserve_domain_id()  # held (lock file) so no other run shares it
     env = dict(env, CHUGO_DOMAIN_ID=str(domain), ROS_DOMAIN_ID=str(domain))
     summary_path, status_path = tmp / 'lockstep_summary.json', tmp / 'lockstep_status.json'
     listener = subprocess.Popen([sys.executable, HELPER, 'status', '--duration', '600',
@@ -323,7 +322,7 @@ def main() -> int:
     parser.add_argument('--skip-lockstep', action='store_true')
     parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))
     args = parser.parse_args()
-    env = ros_environment(domain_id=random.randint(150, 199))
+    env = ros_environment(domain_id=reserve_domain_id())
     env['CHUGO_EXECUTOR'] = args.executor
     load_start = load_average()
     results = {'rates': {}, 'lockstep_rtf': None, 'executor': args.executor,

@@ -165,12 +165,11 @@ def run_record(args) -> int:
 def run_replay_check(args) -> int:
     """Replay a run in lockstep into the control nodes; exit 0 if reproduced within tolerance."""
     from chugo_vehicle.bag.replay_check import format_result, run_replay_check as check
-    from chugo_vehicle.ros_env import reserve_domain_id
-    domain = args.domain if args.domain is not None else reserve_domain_id()
-    if not 0 <= domain <= 232:
-        raise ChugoError(f'--domain must be in 0..232, not {domain}')
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        raise ChugoError(f'--domain must be in 0..232, not {args.domain}')
+    # no --domain: run_replay_check reserves a free one for the replay
     result = check(args.bag, controller=args.controller, output=args.output or None,
-                   domain_id=domain, sync_topics=tuple(args.sync), strict=args.strict,
+                   domain_id=args.domain, sync_topics=tuple(args.sync), strict=args.strict,
                    trigger=args.trigger)
     print(format_result(result))
     ok = result.within(_finite('--tolerance', args.tolerance))

@@ -262,8 +262,7 @@ class _Watcher:
         self._heading_gain = heading_gain if command[2] == 0.0 else 0.0
         self._yaw0 = None
         self._yaw = None
-        self._samples = 0
-        self._last_odom_ns = None
+        self._last_odom_ns = None   # stamp of the newest sim/odom sample (None: none yet)
         from nav_msgs.msg import Odometry
         self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
 
@@ -301,7 +300,6 @@ class _Watcher:
         self._yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
         if self._yaw0 is None:
             self._yaw0 = self._yaw
-        self._samples += 1
         # On the samples that cross a multiple of CMD_VEL_SIM_PERIOD_NS (never stamp 0, which
         # TwistStamped reads as "unstamped"); the simulator, told the same period, waits
         # for this command before the next sample, so every run applies it at the same one.
@@ -348,7 +346,7 @@ class _Watcher:
             if self.stop is not None and self.stop.requested:
                 raise _Stop()
             now = time.monotonic()
-            period = CMD_VEL_PERIOD_S if self._samples == 0 else CMD_VEL_STALL_S
+            period = CMD_VEL_PERIOD_S if self._last_odom_ns is None else CMD_VEL_STALL_S
             if self._publish_cmd and now - self._last_cmd >= period:
                 self._publish()  # before the first sample: stamp 0 = "now"
             if now >= end:

@@ -94,12 +94,18 @@ class ReferenceGenerator(Node):
 
     # ---------------------------------------------------------------- cmd_vel
     def _on_cmd_stamped(self, msg: TwistStamped):
-        stamp = stamp_to_s(msg.header.stamp)
-        twist = self._on_cmd(msg.twist)
+        twist = self._checked_twist(msg.twist)
         if twist is not None:
+            stamp = stamp_to_s(msg.header.stamp)
             self._stamped.append((stamp if stamp > 0.0 else None, self._now_s(), twist))
 
     def _on_cmd(self, msg: Twist):
+        twist = self._checked_twist(msg)
+        if twist is not None:
+            self._cmd = (self._now_s(), twist)
+
+    def _checked_twist(self, msg: Twist):
+        """Return [ẋ, ẏ, θ̇] of a command, or None (counted as dropped) if it is unusable."""
         self.diag.tick('cmd_vel')
         twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=float)
         rest = (msg.linear.z, msg.angular.x, msg.angular.y)
@@ -112,7 +118,6 @@ class ReferenceGenerator(Node):
             self.diag.drop('bad_cmd_vel', f'cmd_vel {twist} beyond cmd_linear_max_mps / '
                            'cmd_angular_max_radps')
             return None
-        self._cmd = (self._now_s(), twist)
         return twist
 
     def _stamped_command(self, t: float, first: bool):

@@ -3,15 +3,17 @@
 Publishes (``docs/interfaces.md``): ``clock``, ``wheel_states``, ``analog_inputs``,
 ``robot_description`` (transient local), and the ground truth ``sim/odom``,
 ``sim/body_configuration``, ``sim/wheel_ground_truth``, ``sim/scenario_status``.
-Subscribes ``wheel_effort_commands``.
+Subscribes ``wheel_effort_commands`` (and ``cmd_vel`` with ``lockstep_cmd_period_s``).
 
 Lockstep (default): each sample (stamp t) is published, then the simulator steps one control
 period as soon as a valid command stamped t arrives (from the subscription callback). A
 steady-clock timer of ``lockstep_timeout_s`` counts a missed cycle, holds the last command and
 steps. Real-time: a steady-clock timer at the control rate steps with the latest command.
-In lockstep, sample 0 waits (at most ``graph_wait_s``) until a controller is connected, so no
-sample is lost to discovery. When the scenario ends the final status is published and, with
-``exit_on_end``, the node shuts down (exit code 0).
+In lockstep, sample 0 waits (at most ``graph_wait_s``) until every expected reader is matched
+(``min_subscribers``, ``min_analog_subscribers``, ``min_truth_subscribers``), so no sample is
+lost to discovery; with ``lockstep_cmd_period_s`` a sample that crosses a multiple of that
+period also waits for the driver's ``cmd_vel`` stamped with it. When the scenario ends the
+final status is published and, with ``exit_on_end``, the node shuts down (exit code 0).
 """
 from __future__ import annotations
 
@@ -66,7 +68,8 @@ PARAMETERS = {
     'lockstep_timeout_s': (0.5, 'wall time to wait for a command before a missed cycle [s]',
                            (0.001, 60.0)),
     'graph_wait_s': (5.0, 'lockstep: before sample 0, wait at most this long [s, wall] for '
-                     'a wheel_states subscriber and a wheel_effort_commands publisher',
+                     'the readers the min_*subscribers parameters ask for and a '
+                     'wheel_effort_commands publisher',
                      (0.0, 60.0)),
     'min_subscribers': (1, 'lockstep: wheel_states subscribers (controller, estimator, '
                         'recorder, ...) to wait for before sample 0', (0, 100)),
@@ -223,6 +226,7 @@ def _make_node_class():
                                      reliable)
             self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
                 if self.params.mode == 'lockstep' else 0
+            self._step_ns = int(round(1e9 / self.params.control_rate_hz))
             if self._cmd_period_ns > 0:
                 from geometry_msgs.msg import TwistStamped
                 self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_vel, reliable)
@@ -305,11 +309,9 @@ def _make_node_class():
             if self.params.mode == 'realtime':
                 self.sim.apply_torques(tau)
                 return
-            if stamp_ns != self.sim.sample().stamp_ns or self.sim.status.ended:
-                self.stale_commands += 1     # a late answer: the timeout handled its sample
-                return
-            if self._torque_ready:
-                self.stale_commands += 1     # a second answer to this sample
+            if stamp_ns != self.sim.sample().stamp_ns or self.sim.status.ended or \
+                    self._torque_ready:
+                self.stale_commands += 1     # late (the timeout handled it) or a second answer
                 return
             self.sim.apply_torques(tau)
             self._torque_ready = True
@@ -326,9 +328,8 @@ def _make_node_class():
         def _needs_cmd(self, stamp_ns: int) -> bool:
             """Return whether the driver promised a command stamped with this sample."""
             period = self._cmd_period_ns
-            step_ns = int(round(1e9 / self.params.control_rate_hz))
             return period > 0 and stamp_ns > 0 and \
-                stamp_ns // period > (stamp_ns - step_ns) // period
+                stamp_ns // period > (stamp_ns - self._step_ns) // period
 
         def _advance_if_answered(self):
             """Step once this sample has its torques and, if promised, its driver command."""
