@@ -1,0 +1,153 @@
+"""One evaluation run: (scenario, controller, profile, seed, ...) → outcome and measures.
+
+This is the unit every table cell, ratio and step-limit point is built from
+(docs/evaluation.md). An *engine* executes it:
+
+- ``graph``: the full node graph through ``chugo run`` (separate processes, real DDS, lockstep),
+  recorded as a bag and evaluated from the bag — what a user's run does.
+
+Engines return the same :class:`EpisodeResult`, so the statistics never know which ran.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.metrics import evaluate
+
+#: The engines :func:`run_episode` knows.
+ENGINES = ('graph',)
+#: Samples before this time are the start-up transient and not measured [s].
+T_START_S = 0.5
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """What one run is.
+
+    ``height_m`` overrides the scenario's obstacle height; ``mu_static`` / ``mu_kinetic``
+    override the profile's wheel friction (``None``: the profile's values).
+    """
+
+    scenario: str
+    controller: str
+    profile: str
+    seed: int
+    height_m: float | None = None
+    mu_static: float | None = None
+    mu_kinetic: float | None = None
+
+    def label(self) -> str:
+        """Return a short file-name-safe label of this run."""
+        parts = [self.scenario, self.controller, f's{self.seed}']
+        if self.height_m is not None:
+            parts.append(f'h{self.height_m * 1000:.0f}mm')
+        if self.mu_static is not None:
+            parts.append(f'mu{self.mu_static:.3f}')
+        return '_'.join(parts)
+
+
+@dataclass
+class EpisodeResult:
+    """What one run gave. Measures in percent (the paper's tables), ``None`` when unmeasured."""
+
+    spec: EpisodeSpec
+    outcome: str                       # success | failure | timeout | error
+    reason: str = ''
+    t_end_s: float | None = None       # simulated time at the end
+    wall_s: float = 0.0
+    slip: dict | None = None           # {'front', 'middle', 'rear', 'average'} [%]
+    disturbance: dict | None = None    # same keys [%]
+    extra: dict = field(default_factory=dict)
+    bag: str | None = None
+
+    @property
+    def success(self) -> bool:
+        """Return True when the scenario was passed."""
+        return self.outcome == 'success'
+
+    def as_dict(self) -> dict:
+        """Return a JSON-ready dict."""
+        out = asdict(self)
+        out['spec'] = asdict(self.spec)
+        return out
+
+
+def measures(series) -> tuple[dict, dict, dict]:
+    """Return (slip, disturbance, extra) in percent from a :class:`RunSeries`."""
+    ev = evaluate(series, t_start=T_START_S)
+
+    def table(t):
+        return {k: (float(v) if math.isfinite(v) else None)
+                for k, v in t.groups.items()} if t is not None else None
+
+    extra = {'peak_torque_nm': ev.peak_torque_nm, 'saturated_fraction': ev.saturated_fraction,
+             'kept_contact': ev.kept_contact}
+    return table(ev.slip), table(ev.disturbance), extra
+
+
+def _chugo() -> str:
+    return str(Path(sys.prefix) / 'bin' / 'chugo')
+
+
+def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = True,
+              timeout_s: float = 600.0) -> EpisodeResult:
+    """Run ``spec`` through the node graph (``chugo run``); measure from its bag."""
+    from chugo_vehicle.core.vehicle import load_vehicle
+    from chugo_vehicle.eval.series import configuration_error, load_run
+    from chugo_vehicle.paths import config_path
+    with tempfile.TemporaryDirectory(prefix='chugo_episode_') as tmp:
+        summary_path = Path(tmp) / 'summary.json'
+        bag = record if record is not None else (Path(tmp) / 'bag' if measure else None)
+        argv = [_chugo(), 'run', spec.scenario, '--controller', spec.controller,
+                '--seed', str(spec.seed), '--profile', spec.profile,
+                '--summary-json', str(summary_path)]
+        if spec.height_m is not None:
+            argv += ['--height', f'{spec.height_m:.4f}']
+        if spec.mu_static is not None:
+            argv += ['--mu-static', f'{spec.mu_static:.4f}']
+        if spec.mu_kinetic is not None:
+            argv += ['--mu-kinetic', f'{spec.mu_kinetic:.4f}']
+        if bag is not None:
+            argv += ['--record', str(bag)]
+        start = time.monotonic()
+        try:
+            proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s,
+                                  env=dict(os.environ))
+        except subprocess.TimeoutExpired:
+            return EpisodeResult(spec, 'error', f'no end after {timeout_s:.0f} s wall',
+                                 wall_s=time.monotonic() - start)
+        wall = time.monotonic() - start
+        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        if proc.returncode != 0 and not summary:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
+            return EpisodeResult(spec, 'error', tail[0], wall_s=wall)
+        result = EpisodeResult(spec, summary.get('outcome') or 'error',
+                               summary.get('reason', ''), summary.get('t_s'), wall,
+                               bag=str(record) if record is not None else None)
+        if summary.get('alpha_error'):
+            result.extra['alpha_error'] = summary['alpha_error']
+        if bag is not None and measure and result.outcome != 'error':
+            try:
+                run = load_run(bag, load_vehicle(config_path('vehicle.yaml')))
+                result.slip, result.disturbance, extra = measures(run.series)
+                result.extra.update(extra)
+                result.extra['configuration_error'] = configuration_error(run)
+            except ChugoError as exc:
+                result.extra['measure_error'] = str(exc)
+        return result
+
+
+def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeResult:
+    """Run one episode with ``engine`` (one of :data:`ENGINES`)."""
+    if engine == 'graph':
+        return run_graph(spec, **kwargs)
+    raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
