@@ -1,32 +1,45 @@
-"""``chugo experiment``: reproduce the paper's evaluation in simulation and write a report.
+"""``chugo experiment``: reproduce the paper's evaluation over repeated runs and write a report.
 
-Simulation (1), the 45° slope 0.09 m high, and simulation (2), the 0.09 m step, are each run
-with the ``fixed``, ``proposed`` and ``oracle`` references (same PID, gains, limits and
-seed), every run through the full node graph (``chugo run``) and recorded as a bag; then a
-step-height sweep finds the highest step the fixed and proposed modes climb (``--sweep-modes``),
-by bisection to ±2 mm. The report,
-plots and figures go to ``runs/<name>/``.
+A run is one :class:`~chugo_vehicle.eval.episode.EpisodeSpec` (scenario, controller, profile,
+seed); run k of a cell has seed ``--seed + k``, so the runs of two controllers pair by seed.
+Cells: ``flat`` (1 m cruise, the tracking floor), ``slope`` (simulation (1), 45°, 0.09 m) and
+``step`` (simulation (2), 0.09 m) for each of ``--modes``, ``--runs`` runs each; then each of
+``--sweep-modes`` gets a step-limit curve, ``--runs`` runs at every height of ``--heights``.
+Output in ``runs/<name>/``: results.json, runs.jsonl, report.md and plots; a bag of the first
+seed of every cell (all runs with ``--record-all``) under bags/.
+
+``--calibrate`` instead runs fixed's step-limit curve at every static friction of
+``--mu-grid`` (μk = 0.75 μs) and picks the friction at which fixed tops out at 96 mm
+(docs/evaluation.md, "Calibration"): calibration.json, calibration.md and a YAML snippet for
+the ``calibrated`` profile of config/sim.yaml.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from concurrent.futures import as_completed, ThreadPoolExecutor
 import datetime
 import json
 import os
 from pathlib import Path
-import platform
-import subprocess
-import sys
 import time
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.metrics import evaluate
-from chugo_vehicle.core.vehicle import load_vehicle
-from chugo_vehicle.eval import report
-from chugo_vehicle.eval.series import configuration_error, load_run
-from chugo_vehicle.paths import config_path, share_dir
+from chugo_vehicle.eval import calibration, report
+from chugo_vehicle.eval.episode import ENGINES, EpisodeResult, EpisodeSpec, run_episode
+from chugo_vehicle.eval.results import aggregate, machine, step_limit, STEP_HEIGHT_M
 
-MODES = ('fixed', 'proposed', 'oracle')
+#: Every controller mode the experiment accepts (DESIGN.md).
+MODES = ('fixed', 'proposed', 'oracle', 'traction')
+#: The modes run when ``--modes`` is not given.
+DEFAULT_MODES = ('fixed', 'proposed', 'oracle')
+SCENARIOS = ('flat', 'slope', 'step')
+#: The simulator profile of config/sim.yaml the evaluation runs at unless told otherwise.
+DEFAULT_PROFILE = 'climbing'
+DEFAULT_RUNS = 8
+#: Step-limit grid [m]: 0.06 … 0.13 every 0.01 m.
+DEFAULT_HEIGHTS = tuple(round(0.06 + 0.01 * k, 3) for k in range(8))
+#: Static frictions of the calibration (μk = 0.75 μs).
+DEFAULT_MU_GRID = (0.6, 0.8, 1.0, 1.2, 1.4)
+
 #: The paper's figures the report sets ours against (Tables II, III; section 4.3).
 PAPER = {
     'slope': {'slip': {'fixed': 7.1, 'proposed': 4.0},
@@ -37,168 +50,218 @@ PAPER = {
 }
 
 
-@dataclass
-class RunResult:
-    """What one ``chugo run`` gave."""
-
-    scenario: str
-    mode: str
-    height_m: float | None
-    outcome: str
-    summary: dict
-    bag: Path | None
-    wall_s: float
-    returncode: int
-
-
-@dataclass
-class Progress:
-    """Print which run, how far and an ETA."""
-
-    total: int
-    done: int = 0
-    started: float = field(default_factory=time.monotonic)
-
-    def line(self, text: str) -> None:
-        """Print one progress line."""
-        elapsed = time.monotonic() - self.started
-        eta = (elapsed / self.done) * (self.total - self.done) if self.done else float('nan')
-        eta_text = f'ETA {eta / 60:4.1f} min' if self.done else 'ETA   –  '
-        print(f'[{self.done:2d}/{self.total:2d}] {eta_text} | {text}', flush=True)
-
-
 def add_parser(subparsers) -> None:
     """Register ``chugo experiment``."""
     parser = subparsers.add_parser('experiment', help=__doc__.splitlines()[0].split(': ', 1)[1])
-    parser.add_argument('--name', default=None, help='run directory name under runs/')
+    parser.add_argument('--name', default=None, help='run directory name under --runs-dir')
     parser.add_argument('--runs-dir', default='runs', help='parent directory of the output')
-    parser.add_argument('--modes', default=','.join(MODES),
-                        help='comma-separated reference models')
-    parser.add_argument('--profile', default='climbing',
-                        help='simulator friction/geometry profile of config/sim.yaml '
-                        '(default climbing: mu 0.8, the smallest at which the model climbs '
-                        'the 0.09 m step; docs/vehicle_model.md)')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--no-sweep', action='store_true', help='skip the step-height sweep')
+    parser.add_argument('--runs', type=int, default=DEFAULT_RUNS, metavar='N',
+                        help=f'runs per cell and per step height (default {DEFAULT_RUNS})')
+    parser.add_argument('--scenarios', default=','.join(SCENARIOS),
+                        help='comma-separated cells: flat, slope, step')
+    parser.add_argument('--modes', default=','.join(DEFAULT_MODES),
+                        help=f'comma-separated controller modes ({", ".join(MODES)})')
+    parser.add_argument('--profile', default=DEFAULT_PROFILE,
+                        help=f'simulator profile of config/sim.yaml (default {DEFAULT_PROFILE})')
+    parser.add_argument('--seed', type=int, default=0, help='base seed: run k has seed+k')
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
+                        help='runs at once (default: the number of CPUs)')
+    parser.add_argument('--engine', default=ENGINES[0], choices=ENGINES,
+                        help='how a run is executed (eval/episode.py)')
+    parser.add_argument('--no-sweep', action='store_true', help='skip the step-limit curves')
     parser.add_argument('--sweep-modes', default='fixed,proposed',
-                        help='reference models whose step-height limit is bisected')
-    parser.add_argument('--sweep-range', type=float, nargs=2, default=(0.07, 0.15),
-                        metavar=('LOW', 'HIGH'), help='bracket of the sweep [m]')
-    parser.add_argument('--sweep-tolerance', type=float, default=0.004,
-                        help='final bracket width [m] (0.004 = ±2 mm)')
+                        help='modes whose step-limit curve is measured')
+    parser.add_argument('--heights', default=','.join(f'{h:g}' for h in DEFAULT_HEIGHTS),
+                        help='comma-separated step heights of the curve [m]')
+    parser.add_argument('--record-all', action='store_true',
+                        help='record a bag of every run, not only the first seed of a cell')
+    parser.add_argument('--calibrate', action='store_true',
+                        help="find the friction at which fixed's 50 %% step height is 96 mm")
+    parser.add_argument('--mu-grid', default=','.join(f'{m:g}' for m in DEFAULT_MU_GRID),
+                        help='comma-separated static frictions of --calibrate')
     parser.set_defaults(func=run)
 
 
-def _chugo() -> str:
-    return str(Path(sys.prefix) / 'bin' / 'chugo')
+def _names(text: str, allowed, what: str) -> list[str]:
+    names = [n.strip() for n in text.split(',') if n.strip()]
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        raise ChugoError(f'unknown {what} {", ".join(unknown)}; expected {", ".join(allowed)}')
+    if not names:
+        raise ChugoError(f'no {what} given')
+    return list(dict.fromkeys(names))
 
 
-def run_scenario(scenario: str, mode: str, *, seed: int, profile: str | None,
-                 height: float | None = None, record: Path | None = None,
-                 timeout_s: float = 600.0) -> RunResult:
-    """Run ``chugo run`` once and return its outcome."""
-    summary_path = Path(os.environ.get('TMPDIR', '/tmp')) / \
-        f'chugo_summary_{os.getpid()}_{time.monotonic_ns()}.json'
-    argv = [_chugo(), 'run', scenario, '--controller', mode, '--seed', str(seed),
-            '--summary-json', str(summary_path)]
-    if height is not None:
-        argv += ['--height', f'{height:.4f}']
-    if profile:
-        argv += ['--profile', profile]
-    if record is not None:
-        argv += ['--record', str(record)]
-    start = time.monotonic()
+def _numbers(text: str, what: str, low: float, high: float) -> list[float]:
     try:
-        proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        raise ChugoError(f'chugo run {scenario} --controller {mode} did not finish in '
-                         f'{timeout_s:.0f} s') from None
-    wall = time.monotonic() - start
-    summary = {}
-    if summary_path.exists():
-        summary = json.loads(summary_path.read_text())
-        summary_path.unlink()
-    outcome = summary.get('outcome') or ('error' if proc.returncode else 'unknown')
-    if proc.returncode != 0 and not summary:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
-        raise ChugoError(f'chugo run {scenario} --controller {mode} failed '
-                         f'(exit {proc.returncode}): {tail[0]}')
-    return RunResult(scenario, mode, height, outcome, summary, record, wall, proc.returncode)
+        values = [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise ChugoError(f'{what} must be comma-separated numbers, got {text!r}') from None
+    if not values or any(not low < v <= high for v in values):
+        raise ChugoError(f'{what} must be numbers in ({low:g}, {high:g}], got {text!r}')
+    return sorted(set(values))
 
 
-def sweep_mode(mode: str, args, progress: Progress) -> dict:
-    """Bisect the highest step height ``mode`` climbs within the sweep range."""
-    low, high = args.sweep_range
-    trials = []
+def outcome_text(result: EpisodeResult) -> str:
+    """Return 'success' or 'failure: reason' (no empty brackets)."""
+    return f'{result.outcome}: {result.reason}' if result.reason else result.outcome
 
-    def climbs(height: float) -> bool:
-        progress.line(f'sweep {mode:8s} step {height * 1000:6.1f} mm ...')
-        result = run_scenario('step', mode, seed=args.seed, profile=args.profile,
-                              height=height)
-        ok = result.outcome == 'success'
-        trials.append((height, ok))
-        progress.done += 1
-        progress.line(f'sweep {mode:8s} step {height * 1000:6.1f} mm: {result.outcome} '
-                      f'({result.summary.get("reason", "")}) in {result.wall_s:.1f} s')
-        return ok
 
-    if not climbs(low):
-        return {'trials': trials, 'highest_m': None, 'bracket_m': [None, low]}
-    if climbs(high):
-        return {'trials': trials, 'highest_m': high, 'bracket_m': [high, None]}
-    while high - low > args.sweep_tolerance:
-        mid = 0.5 * (low + high)
-        if climbs(mid):
-            low = mid
-        else:
-            high = mid
-    return {'trials': trials, 'highest_m': low, 'bracket_m': [low, high]}
+def describe(spec: EpisodeSpec) -> str:
+    """Return a short human label of a run."""
+    text = f'{spec.scenario} {spec.controller} seed {spec.seed}'
+    if spec.height_m is not None:
+        text += f' h {spec.height_m * 1000:.0f} mm'
+    if spec.mu_static is not None:
+        text += f' μs {spec.mu_static:.3f}'
+    return text
+
+
+class Progress:
+    """Print one line per finished run: done/total, ETA, non-successes so far."""
+
+    def __init__(self, total: int):
+        self.total = total
+        self.failures = 0
+        self.started = time.monotonic()
+
+    def __call__(self, done: int, total: int, result: EpisodeResult) -> None:
+        """Report ``result``, the ``done``-th of ``total`` to finish."""
+        self.failures += not result.success
+        elapsed = time.monotonic() - self.started
+        eta = elapsed / done * (total - done) / 60.0
+        print(f'[{done}/{total}] ETA {eta:.1f} min, failures {self.failures} | '
+              f'{describe(result.spec)}: {outcome_text(result)} ({result.wall_s:.1f} s)',
+              flush=True)
+
+
+def _run_many(specs, engine='graph', jobs=1, progress=None, record=None, measure=None):
+    """Run ``specs`` ``jobs`` at a time; results in spec order, a crash as outcome 'error'.
+
+    Stand-in for the engine's ``run_many`` (same call): ``record(spec)`` gives a bag
+    directory or ``None``, ``measure(spec)`` whether to compute slip and disturbance.
+    """
+    specs = list(specs)
+    results: list = [None] * len(specs)
+
+    def one(i):
+        spec = specs[i]
+        try:
+            return i, run_episode(spec, engine, record=record(spec) if record else None,
+                                  measure=measure(spec) if measure else True)
+        except (ChugoError, OSError, ValueError) as exc:
+            return i, EpisodeResult(spec, 'error', str(exc).splitlines()[0])
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = [pool.submit(one, i) for i in range(len(specs))]
+        for done, future in enumerate(as_completed(futures), start=1):
+            i, result = future.result()
+            results[i] = result
+            if progress is not None:
+                progress(done, len(specs), result)
+    return results
+
+
+def plan(scenarios, modes, sweep_modes, heights, *, profile: str, runs: int,
+         seed: int) -> list[EpisodeSpec]:
+    """Return the unique runs of an experiment, cells first.
+
+    A curve point at the cell's own step height is the cell's run, so it is not run twice.
+    """
+    specs = [EpisodeSpec(s, m, profile, seed + k)
+             for s in scenarios for m in modes for k in range(runs)]
+    for mode in sweep_modes:
+        for h in heights:
+            for k in range(runs):
+                at_cell = abs(h - STEP_HEIGHT_M) < 1e-9
+                specs.append(EpisodeSpec('step', mode, profile, seed + k,
+                                         None if at_cell else h))
+    return list(dict.fromkeys(specs))
+
+
+def _write_runs(out: Path, results) -> None:
+    with open(out / 'runs.jsonl', 'w') as f:
+        for r in results:
+            f.write(json.dumps(r.as_dict(), default=str) + '\n')
+
+
+def _validate(args) -> dict:
+    if args.runs < 1:
+        raise ChugoError(f'--runs must be at least 1, got {args.runs}')
+    if args.jobs < 1:
+        raise ChugoError(f'--jobs must be at least 1, got {args.jobs}')
+    return {'scenarios': _names(args.scenarios, SCENARIOS, 'scenario'),
+            'modes': _names(args.modes, MODES, 'mode'),
+            'sweep_modes': [] if args.no_sweep else _names(args.sweep_modes, MODES, 'mode'),
+            'heights': _numbers(args.heights, '--heights', 0.0, 0.5),
+            'mu_grid': _numbers(args.mu_grid, '--mu-grid', 0.0, 5.0)}
 
 
 def run(args) -> int:
-    """Run the evaluation and write ``runs/<name>/report.md``."""
-    modes = [m.strip() for m in args.modes.split(',') if m.strip()]
-    unknown = set(modes) - set(MODES)
-    if unknown:
-        raise ChugoError(f'unknown mode(s) {sorted(unknown)}; expected {", ".join(MODES)}')
+    """Run the evaluation (or the calibration) and write ``runs/<name>/``."""
+    sel = _validate(args)
     name = args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(args.runs_dir) / name
     (out / 'bags').mkdir(parents=True, exist_ok=True)
-    vehicle = load_vehicle(config_path('vehicle.yaml'))
+    if args.calibrate:
+        return _calibrate(args, sel, out)
+    specs = plan(sel['scenarios'], sel['modes'], sel['sweep_modes'], sel['heights'],
+                 profile=args.profile, runs=args.runs, seed=args.seed)
+    first = {s for s in specs if s.height_m is None and s.seed == args.seed}
+
+    def record(spec):
+        if args.record_all or spec in first:
+            return out / 'bags' / spec.label()
+        return None
+
+    def measure(spec):
+        return spec.height_m is None or args.record_all
+
     started = time.monotonic()
-    sweep_modes = [] if args.no_sweep else \
-        [m.strip() for m in args.sweep_modes.split(',') if m.strip()]
-    if set(sweep_modes) - set(MODES):
-        raise ChugoError(f'unknown sweep mode(s) {sorted(set(sweep_modes) - set(MODES))}')
-    sweep_runs = len(sweep_modes) * 7
-    progress = Progress(total=2 * len(modes) + sweep_runs)
-    evaluations, recorded, outcomes = {}, {}, {}
-    for scenario in ('slope', 'step'):
-        for mode in modes:
-            bag = out / 'bags' / f'{scenario}_{mode}'
-            progress.line(f'{scenario} with {mode} references ...')
-            result = run_scenario(scenario, mode, seed=args.seed, profile=args.profile,
-                                  record=bag)
-            progress.done += 1
-            progress.line(f'{scenario} with {mode}: {result.outcome} '
-                          f'({result.summary.get("reason", "")}) in {result.wall_s:.1f} s')
-            outcomes[(scenario, mode)] = result
-            run_data = load_run(bag, vehicle)
-            recorded[(scenario, mode)] = run_data
-            evaluations[(scenario, mode)] = evaluate(run_data.series, t_start=0.5)
-    sweep = {}
-    for mode in sweep_modes:
-        sweep[mode] = sweep_mode(mode, args, progress)
-    errors = {scenario: configuration_error(recorded[(scenario, 'proposed')])
-              for scenario in ('slope', 'step') if (scenario, 'proposed') in recorded}
-    meta = {
-        'name': name, 'date': datetime.datetime.now().isoformat(timespec='seconds'),
-        'profile': args.profile or outcomes[('step', modes[0])].summary.get('profile'),
-        'seed': args.seed, 'modes': modes, 'machine': platform.platform(),
-        'cpus': os.cpu_count(), 'wall_s': time.monotonic() - started,
-        'share_dir': str(share_dir()),
-    }
-    path = report.write_report(out, meta, evaluations, recorded, outcomes, sweep, errors,
-                               PAPER)
-    print(f'report: {path}  ({meta["wall_s"] / 60:.1f} min)')
+    print(f'chugo experiment: {len(specs)} runs, {args.jobs} at a time, engine {args.engine}, '
+          f'profile {args.profile} -> {out}', flush=True)
+    results = _run_many(specs, args.engine, args.jobs, Progress(len(specs)), record, measure)
+    _write_runs(out, results)
+    meta = {'profile': args.profile, 'runs_per_cell': args.runs, 'seed': args.seed,
+            'machine': machine(), 'name': name, 'engine': args.engine, 'jobs': args.jobs,
+            'cpus': os.cpu_count(), 'heights_m': sel['heights'],
+            'date': datetime.datetime.now().isoformat(timespec='seconds'),
+            'wall_s': round(time.monotonic() - started, 1), 'paper': PAPER}
+    doc = aggregate(results, scenarios=sel['scenarios'], modes=sel['modes'],
+                    sweep_modes=sel['sweep_modes'], heights=sel['heights'], meta=meta)
+    (out / 'results.json').write_text(json.dumps(doc, indent=2) + '\n')
+    path = report.write_report(out, doc, results, PAPER)
+    print(f'results: {out / "results.json"}\nreport: {path}  ({meta["wall_s"] / 60:.1f} min, '
+          f'{doc["errors"]} errors)')
+    return 0
+
+
+def _calibrate(args, sel, out: Path) -> int:
+    specs = [EpisodeSpec('step', 'fixed', args.profile, args.seed + k, h, mu,
+                         round(calibration.KINETIC_RATIO * mu, 6))
+             for mu in sel['mu_grid'] for h in sel['heights'] for k in range(args.runs)]
+    started = time.monotonic()
+    print(f'chugo experiment --calibrate: {len(specs)} runs of fixed, {args.jobs} at a time',
+          flush=True)
+    results = _run_many(specs, args.engine, args.jobs, Progress(len(specs)),
+                        measure=lambda spec: False)
+    _write_runs(out, results)
+    points = []
+    for mu in sel['mu_grid']:
+        entry = step_limit(results, 'fixed', sel['heights'], mu_static=mu)
+        entry['mu_static'] = mu
+        entry['mu_kinetic'] = round(calibration.KINETIC_RATIO * mu, 6)
+        points.append(entry)
+    choice = calibration.choose_friction(points)
+    snippet = calibration.yaml_snippet(choice, args.runs, sel['heights'])
+    doc = {'profile': args.profile, 'runs_per_height': args.runs, 'seed': args.seed,
+           'machine': machine(), 'engine': args.engine, 'heights_m': sel['heights'],
+           'target_m': calibration.TARGET_M, 'tolerance_m': calibration.TOLERANCE_M,
+           'kinetic_ratio': calibration.KINETIC_RATIO, 'choice': choice, 'points': points,
+           'errors': sum(r.outcome == 'error' for r in results),
+           'wall_s': round(time.monotonic() - started, 1), 'yaml': snippet}
+    (out / 'calibration.json').write_text(json.dumps(doc, indent=2) + '\n')
+    path = report.write_calibration(out, doc)
+    print(f'calibration: {out / "calibration.json"}\nreport: {path}\n'
+          f'{choice["reason"]}\n# config/sim.yaml, simulator.profiles:\n{snippet}')
     return 0

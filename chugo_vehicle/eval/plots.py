@@ -1,4 +1,4 @@
-"""PNG plots of the evaluation: Fig. 13 (references), Fig. 14 (ratios), the height sweep."""
+"""PNG plots of the evaluation: Fig. 13 (references), Fig. 14 (ratios), step-limit curves."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -53,23 +53,53 @@ def plot_ratios(runs: dict, path: Path, title: str) -> Path:
     return path
 
 
-def plot_sweep(sweep: dict, path: Path, paper: dict) -> Path:
-    """Plot step heights tried per mode (climbed / failed) and the highest climbed."""
+def plot_step_limit(limits: list, path: Path, paper: dict, key: str = 'controller',
+                    title: str = 'Step-limit curves: success rate over step height') -> Path:
+    """Plot success rate against step height per curve, its 50 % height and CI marked."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, s in enumerate(limits):
+        color = f'C{k}'
+        curve = np.array(s['curve'], dtype=float).reshape(-1, 3)
+        label = f'{key} {s[key]}' if key != 'controller' else str(s[key])
+        ax.plot(curve[:, 0] * 1000, curve[:, 1] * 100, 'o-', color=color, label=label)
+        if s.get('height_50_m') is not None:
+            ax.axvline(s['height_50_m'] * 1000, color=color, linestyle='--', linewidth=0.8)
+            if s.get('ci95'):
+                lo, hi = s['ci95']
+                ax.axvspan(lo * 1000, hi * 1000, color=color, alpha=0.12)
+        if key == 'controller' and s[key] in paper:
+            ax.plot(paper[s[key]] * 1000, 50, 'D', color=color, markersize=6)
+    ax.axhline(50, color='grey', linewidth=0.6)
+    ax.set_xlabel('step height [mm]  (dashed: 50 % height, band: 95 % CI, ◆ paper)')
+    ax.set_ylabel('runs climbed [%]')
+    ax.set_ylim(-5, 105)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_limit_over_friction(points: list, path: Path, target_m: float) -> Path:
+    """Plot fixed's 50 % step height against static friction (censored limits as bounds)."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    modes = list(sweep)
-    for k, mode in enumerate(modes):
-        for height, ok in sweep[mode]['trials']:
-            ax.plot(height * 1000, k, 'o' if ok else 'x', color='tab:green' if ok else 'tab:red')
-        best = sweep[mode]['highest_m']
-        if best is not None:
-            ax.plot(best * 1000, k, '|', markersize=22, color='black')
-        if mode in paper:
-            ax.plot(paper[mode] * 1000, k, 'D', color='tab:blue', markersize=5)
-    ax.set_yticks(range(len(modes)))
-    ax.set_yticklabels(modes)
-    ax.set_xlabel('step height [mm]  (o climbed, x failed, | highest, ◆ paper)')
-    ax.set_title('Highest step climbed')
-    ax.grid(True, axis='x', alpha=0.3)
+    for p in points:
+        mu = p['mu_static']
+        if p['height_50_m'] is not None:
+            lo, hi = p['ci95'] or (p['height_50_m'], p['height_50_m'])
+            ax.errorbar(mu, p['height_50_m'] * 1000, yerr=[[(p['height_50_m'] - lo) * 1000],
+                                                           [(hi - p['height_50_m']) * 1000]],
+                        fmt='o', color='C0', capsize=3)
+        elif p.get('bound_m') is not None:
+            marker = '^' if p['status'] == 'above_grid' else 'v'
+            ax.plot(mu, p['bound_m'] * 1000, marker, color='C3')
+    ax.axhline(target_m * 1000, color='grey', linestyle='--', linewidth=0.8)
+    ax.set_xlabel('static friction μs (μk = 0.75 μs)')
+    ax.set_ylabel('fixed: 50 % step height [mm]')
+    ax.set_title('Step limit of the fixed references against friction (▲ above / ▼ below grid)')
+    ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

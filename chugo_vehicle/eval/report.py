@@ -1,126 +1,166 @@
-"""Write the experiment's ``report.md``, ``figures.json`` and PNG plots (ROS-free).
+"""Write the experiment's ``report.md`` and plots from its ``results.json`` (ROS-free).
 
 Every number in the report is computed from the runs; the only typed numbers are the
-paper's, set beside ours and labelled as the paper's.
+paper's, set beside ours and labelled as the paper's. Fig. 13/14 come from the bags recorded
+of each cell's first seed; a cell without a bag (or an engine that records none) gets none.
 """
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
-from chugo_vehicle.eval import plots
-from chugo_vehicle.eval.tables import extras_table, fmt, paper_table
+import numpy as np
 
-TITLES = {'slope': 'Simulation (1): 45° slope, 0.09 m high (paper Table II)',
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.eval import plots
+from chugo_vehicle.eval.tables import (cell_table, curve_table, fmt, ratio_table,
+                                       step_limit_table)
+
+TITLES = {'flat': 'Flat floor, 1 m cruise (the tracking floor)',
+          'slope': 'Simulation (1): 45° slope, 0.09 m high (paper Table II)',
           'step': 'Simulation (2): 0.09 m step (paper Table III)'}
 
-
-def _ratio(num, den):
-    if num is None or den is None or not (math.isfinite(num) and math.isfinite(den)) \
-            or den == 0:
-        return None
-    return num / den
-
-
-def _ratio_table(evaluations: dict, scenario: str, paper: dict) -> str:
-    lines = ['| measure | ours: proposed / fixed | paper: proposed / fixed | '
-             'ours: oracle / fixed |', '|---|---|---|---|']
-    for measure in ('slip', 'disturbance'):
-        avg = {mode: getattr(ev, measure).groups['average']
-               for (scen, mode), ev in evaluations.items() if scen == scenario}
-        ours = _ratio(avg.get('proposed'), avg.get('fixed'))
-        oracle = _ratio(avg.get('oracle'), avg.get('fixed'))
-        p = paper[scenario][measure]
-        lines.append(f'| {measure} | {fmt(avg.get("proposed"))} / {fmt(avg.get("fixed"))} '
-                     f'= {fmt(ours, 2)} | {p["proposed"]} / {p["fixed"]} = '
-                     f'{p["proposed"] / p["fixed"]:.2f} | {fmt(oracle, 2)} |')
-    return '\n'.join(lines)
+STATISTICS_NOTE = (
+    'Each cell is `runs_per_cell` runs with seeds seed … seed+N−1; the seed draws the sensor '
+    'noise (and the physical perturbations of the profile, where the simulator has them). '
+    'Values are the mean over runs of each run\'s average, with a 95 % percentile-bootstrap '
+    'interval (2000 resamples, fixed seed); success rates carry a Wilson interval; ratios are '
+    'mean(controller)/mean(fixed) over runs paired by seed, bootstrapped over seed pairs; the '
+    '50 % step height is interpolated on an isotonic fit of the success curve, bootstrapped '
+    'over runs within each height (docs/evaluation.md).')
 
 
-def _sweep_table(sweep: dict, paper: dict) -> str:
-    lines = ['| reference | highest step climbed [mm] | bracket [mm] | trials | paper [mm] |',
-             '|---|---:|---|---:|---:|']
-    for mode, result in sweep.items():
-        lo, hi = result['bracket_m']
-        bracket = f'{fmt(lo and lo * 1000)} … {fmt(hi and hi * 1000)}'
-        best = result['highest_m']
-        paper_mm = paper['highest_step_m'].get(mode)
-        lines.append(f'| {mode} | {fmt(best and best * 1000)} | {bracket} | '
-                     f'{len(result["trials"])} | {fmt(paper_mm and paper_mm * 1000)} |')
-    return '\n'.join(lines)
+def _bag_series(results, scenario: str, controller: str):
+    """Return the recorded series of the first recorded cell run, or None."""
+    from chugo_vehicle.core.vehicle import load_vehicle
+    from chugo_vehicle.eval.series import load_run
+    from chugo_vehicle.paths import config_path
+    for r in sorted(results, key=lambda r: r.spec.seed):
+        s = r.spec
+        if s.scenario == scenario and s.controller == controller and s.height_m is None \
+                and s.mu_static is None and r.bag and Path(r.bag).exists():
+            try:
+                return load_run(r.bag, load_vehicle(config_path('vehicle.yaml'))).series
+            except ChugoError:
+                return None
+    return None
 
 
-def _error_table(errors: dict) -> str:
-    lines = ['| scenario | estimate | RMS error [deg] | max error [deg] |',
-             '|---|---|---:|---:|']
-    for scenario, per_value in errors.items():
-        for name, err in per_value.items():
-            lines.append(f'| {scenario} | {name} | {err["rms_deg"]:.2f} | '
-                         f'{err["max_deg"]:.2f} |')
-    return '\n'.join(lines)
+def _estimate_table(results) -> str:
+    """Return the RMS / max configuration error of the proposed runs, per scenario."""
+    lines = ['| scenario | estimate | runs | mean RMS error [deg] | max error [deg] |',
+             '|---|---|---:|---:|---:|']
+    rows = 0
+    for scenario in TITLES:
+        errors = [r.extra['configuration_error'] for r in results
+                  if r.spec.scenario == scenario and r.spec.controller == 'proposed'
+                  and r.extra.get('configuration_error')]
+        names = sorted({n for e in errors for n in e})
+        for name in names:
+            rms = [e[name]['rms_deg'] for e in errors if name in e]
+            peak = [e[name]['max_deg'] for e in errors if name in e]
+            lines.append(f'| {scenario} | {name} | {len(rms)} | {np.mean(rms):.2f} | '
+                         f'{np.max(peak):.2f} |')
+            rows += 1
+    return '\n'.join(lines) if rows else ''
 
 
-def write_report(out: Path, meta: dict, evaluations: dict, recorded: dict, outcomes: dict,
-                 sweep: dict, errors: dict, paper: dict) -> Path:
-    """Write report.md, figures.json and the plots into ``out``; return the report's path."""
-    figures_dir = out
+def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
+    """Write report.md and its plots into ``out`` from ``doc`` (results.json); return the path."""
     pngs = []
-    if ('step', 'proposed') in recorded:
+    fig13 = _bag_series(results, 'step', 'proposed')
+    if fig13 is not None:
         pngs.append(plots.plot_references(
-            recorded[('step', 'proposed')].series, figures_dir / 'fig13_references_step.png',
-            'Wheel references while climbing the 0.09 m step (proposed), cf. Fig. 13'))
+            fig13, out / 'fig13_references_step.png',
+            'Wheel references while climbing the 0.09 m step (proposed, first seed), '
+            'cf. Fig. 13'))
     for scenario in ('step', 'slope'):
-        runs = {mode: recorded[(scen, mode)].series for (scen, mode) in recorded
-                if scen == scenario and mode in ('fixed', 'proposed')}
+        runs = {m: _bag_series(results, scenario, m) for m in ('fixed', 'proposed')}
+        runs = {m: s for m, s in runs.items() if s is not None}
         if runs:
             pngs.append(plots.plot_ratios(
-                runs, figures_dir / f'fig14_ratios_{scenario}.png',
-                f'Slip and disturbance ratio over time, {scenario}: fixed vs proposed '
-                '(cf. Fig. 14)'))
-    if sweep:
-        pngs.append(plots.plot_sweep(sweep, figures_dir / 'step_height_sweep.png',
-                                     paper['highest_step_m']))
-    lines = [f'# chugo_vehicle evaluation — {meta["name"]}', '',
-             f'Run {meta["date"]} on {meta["cpus"]} CPUs ({meta["machine"]}); simulator '
-             f'profile **{meta["profile"]}**, seed {meta["seed"]}; total wall time '
-             f'{meta["wall_s"] / 60:.1f} min. Every figure below is computed from the '
-             'recorded bags in `bags/` (replayable with `chugo bag play`, re-analysable with '
-             '`chugo analyze`); the figures of the paper are quoted beside ours.', '',
-             'Averaging (docs/evaluation.md): mean |ratio| over the samples where the wheel '
-             'and its reference turn faster than 0.5 rad/s, after the first 0.5 s; lateral '
-             'wheels 2 and 6 excluded (ω_ref ≈ 0 driving straight); group = mean of its '
-             'wheels, average = mean of the groups. Slip per eq. (20) uses the middle axle '
-             'world speed as v_w, as the paper does; "slip (own axle)" uses each wheel\'s own '
-             'axle speed along its ground tangent.', '']
-    for scenario in ('slope', 'step'):
-        results = {mode: ev for (scen, mode), ev in evaluations.items() if scen == scenario}
-        if not results:
+                runs, out / f'fig14_ratios_{scenario}.png',
+                f'Slip and disturbance ratio over time, {scenario}, first seed (cf. Fig. 14)'))
+    lines = [f'# chugo_vehicle evaluation — {doc.get("name", out.name)}', '',
+             f'Run {doc.get("date", "")} on {doc.get("cpus", "?")} CPUs ({doc["machine"]}), '
+             f'engine {doc.get("engine", "?")}, {doc.get("jobs", "?")} runs at a time; '
+             f'simulator profile **{doc["profile"]}**, {doc["runs_per_cell"]} runs per cell '
+             f'from seed {doc["seed"]}; wall time {fmt(doc.get("wall_s", 0) / 60)} min; '
+             f'{doc.get("errors", 0)} runs ended in an error. Numbers: `results.json`; every '
+             'run: `runs.jsonl`; bags of each cell\'s first seed in `bags/`.', '',
+             STATISTICS_NOTE, '',
+             'Averaging within a run (docs/evaluation.md): mean |ratio| over the samples where '
+             'the wheel and its reference turn faster than 0.5 rad/s, after the first 0.5 s; '
+             'lateral wheels 2 and 6 excluded; group = mean of its wheels, average = mean of '
+             'the groups. Slip per eq. (20) with the middle axle\'s world speed as v_w.', '']
+    for scenario in TITLES:
+        cells = [c for c in doc['cells'] if c['scenario'] == scenario]
+        if not cells:
             continue
-        lines += [f'## {TITLES[scenario]}', '', paper_table(results), '',
-                  extras_table(results), '', 'Outcome of each run: ' + ', '.join(
-                      f'{mode} **{outcomes[(scenario, mode)].outcome}**'
-                      + (f' ({outcomes[(scenario, mode)].summary.get("reason")})'
-                         if outcomes[(scenario, mode)].summary.get('reason') else '')
-                      for mode in results), '',
-                  'Proposed relative to fixed (averages):', '',
-                  _ratio_table(evaluations, scenario, paper), '']
-    if sweep:
-        lines += ['## Step-height limit (paper section 4.3)', '', _sweep_table(sweep, paper),
-                  '', '![sweep](step_height_sweep.png)', '']
-    if errors:
+        lines += [f'## {TITLES[scenario]}', '', cell_table(cells), '',
+                  'Outcomes: ' + '; '.join(
+                      f'{c["controller"]} ' + ', '.join(f'{k} {v}' for k, v in
+                                                        sorted(c['outcomes'].items()))
+                      for c in cells), '']
+    if doc['ratios']:
+        lines += ['## Ratios to the fixed references, paired by seed', '',
+                  ratio_table(doc['ratios'], paper), '']
+    if doc['step_limit']:
+        png = plots.plot_step_limit(doc['step_limit'], out / 'step_limit.png',
+                                    paper['highest_step_m'])
+        lines += ['## Step-height limit (paper section 4.3)', '',
+                  step_limit_table(doc['step_limit'], paper['highest_step_m']), '',
+                  'Success rate per height (runs):', '', curve_table(doc['step_limit']), '',
+                  f'![step limit]({png.name})', '']
+    estimate = _estimate_table(results)
+    if estimate:
         lines += ['## Body-configuration estimate against ground truth (proposed runs)', '',
-                  _error_table(errors), '']
-    lines += ['## Plots', ''] + [f'![{p.stem}]({p.name})' for p in pngs] + ['']
+                  estimate, '']
+    if pngs:
+        lines += ['## Plots (first seed of each cell)', ''] + \
+            [f'![{p.stem}]({p.name})' for p in pngs] + ['']
     path = out / 'report.md'
     path.write_text('\n'.join(lines))
-    figures = {
-        'meta': meta,
-        'runs': {f'{scen}_{mode}': {**ev.as_dict(),
-                                    'outcome': outcomes[(scen, mode)].outcome,
-                                    'summary': outcomes[(scen, mode)].summary}
-                 for (scen, mode), ev in evaluations.items()},
-        'sweep': sweep, 'configuration_error': errors, 'paper': paper,
-    }
-    (out / 'figures.json').write_text(json.dumps(figures, indent=2, default=str) + '\n')
+    return path
+
+
+def write_calibration(out: Path, doc: dict) -> Path:
+    """Write calibration.md and the limit-against-friction plot; return the markdown's path."""
+    points = doc['points']
+    for p in points:
+        p['mu'] = f'{p["mu_static"]:g}'
+    plots.plot_step_limit(points, out / 'calibration_curves.png', {}, key='mu',
+                          title='fixed: success rate over step height at each friction μs')
+    plots.plot_limit_over_friction(points, out / 'calibration_limit.png', doc['target_m'])
+    choice = doc['choice']
+    rows = ['| μs | μk | 50 % height [mm] [95 % CI] | status |', '|---:|---:|---|---|']
+    for p in points:
+        if p['height_50_m'] is not None:
+            value = f'{p["height_50_m"] * 1000:.1f}'
+            if p['ci95']:
+                value += f' [{p["ci95"][0] * 1000:.1f}, {p["ci95"][1] * 1000:.1f}]'
+        elif p['bound_m'] is not None:
+            value = ('> ' if p['status'] == 'above_grid' else '< ') + \
+                f'{p["bound_m"] * 1000:.0f}'
+        else:
+            value = '–'
+        rows.append(f'| {p["mu_static"]:g} | {p["mu_kinetic"]:g} | {value} | {p["status"]} |')
+    for p in points:
+        del p['mu']
+    lines = ['# Calibration of the baseline friction', '',
+             f'Fixed references only, profile {doc["profile"]}, {doc["runs_per_height"]} runs '
+             f'per height from seed {doc["seed"]} on {doc["machine"]} '
+             f'({fmt(doc["wall_s"] / 60)} min, {doc["errors"]} errors). Target: fixed\'s 50 % '
+             f'step height {doc["target_m"] * 1000:.0f} ± {doc["tolerance_m"] * 1000:.0f} mm '
+             f'(paper section 4.3), μk = {doc["kinetic_ratio"]:g} μs.', '',
+             '\n'.join(rows), '',
+             'Success rate per height (runs):', '',
+             curve_table([{**p, 'mu': f'{p["mu_static"]:g}'} for p in points], key='mu'), '',
+             f'**Choice ({choice["method"]}):** μs = {fmt(choice["mu_static"], 3)}, '
+             f'μk = {fmt(choice["mu_kinetic"], 3)} — {choice["reason"]}.', '',
+             'Profile entry for config/sim.yaml (`simulator.profiles`):', '',
+             '```yaml', doc['yaml'], '```', '',
+             '![limit against friction](calibration_limit.png)', '',
+             '![curves](calibration_curves.png)', '']
+    path = out / 'calibration.md'
+    path.write_text('\n'.join(lines))
     return path
