@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chugo_vehicle.cli.experiment import run_scenario
 from chugo_vehicle.core.metrics import evaluate
 from chugo_vehicle.core.vehicle import load_vehicle
+from chugo_vehicle.eval.episode import EpisodeSpec, run_episode
 from chugo_vehicle.eval.series import load_run
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
@@ -23,8 +23,8 @@ VEHICLE = load_vehicle(CONFIG / 'vehicle.yaml')
 
 def _run(scenario, mode, tmp_path):
     bag = tmp_path / f'{scenario}_{mode}'
-    result = run_scenario(scenario, mode, seed=0, profile='climbing', record=bag,
-                          timeout_s=300.0)
+    result = run_episode(EpisodeSpec(scenario, mode, 'climbing', 0), record=bag,
+                         measure=False, timeout_s=300.0)
     recorded = load_run(bag, VEHICLE)
     return result, recorded, evaluate(recorded.series, t_start=0.5)
 

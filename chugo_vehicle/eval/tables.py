@@ -71,10 +71,11 @@ def cell_table(cells: list) -> str:
         for measure in ('slip', 'disturbance'):
             groups = c.get(f'{measure}_groups', {})
             per_group = ' | '.join(fmt_ci(groups.get(g, {}).get('mean'),
-                                          groups.get(g, {}).get('ci95')) for g in GROUP_ORDER)
+                                          groups.get(g, {}).get('ci95'), 2)
+                                   for g in GROUP_ORDER)
             lines.append(f'| {c["scenario"]} | {c["controller"]} | {c["n"]} | {rate} % | '
                          f'{measure} [%] | {per_group} | '
-                         f'{fmt_ci(c[f"{measure}_mean"], c[f"{measure}_ci95"])} '
+                         f'{fmt_ci(c[f"{measure}_mean"], c[f"{measure}_ci95"], 2)} '
                          f'({c.get(f"{measure}_n_measured", "–")}) |')
     return '\n'.join(lines)
 
