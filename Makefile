@@ -16,7 +16,9 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PYTHONDONTWRITEBYTECODE := 1
 
 PYTEST_ARGS ?=
-DEMO_ARGS ?=
+# make demo: 8 runs per cell and per step height (docs/evaluation.md); override e.g.
+# DEMO_ARGS="--runs 2 --no-sweep" for a quick look.
+DEMO_ARGS ?= --runs 8
 
 .PHONY: demo test venv bench lint clean
 

@@ -142,3 +142,28 @@ def test_tiny_experiment_end_to_end(tmp_path):
     assert sorted(p.name for p in (out / 'bags').iterdir()) == \
         ['flat_fixed_s0', 'flat_proposed_s0']
     assert 'Ratios to the fixed references' in (out / 'report.md').read_text()
+
+
+def test_calibration_report_from_synthetic_runs(tmp_path):
+    """Fixed's limit rises with friction; the report shows the curve, the choice and YAML."""
+    from chugo_vehicle.eval.calibration import choose_friction, yaml_snippet
+    from chugo_vehicle.eval.report import write_calibration
+    from chugo_vehicle.eval.results import step_limit
+    heights = [0.08, 0.09, 0.10, 0.11]
+    limit_mm = {0.8: 85, 1.0: 95, 1.2: 105}         # every run climbs below this height
+    results = [EpisodeResult(EpisodeSpec('step', 'fixed', 'p', k, h, mu, 0.75 * mu),
+                             'success' if h * 1000 < limit_mm[mu] else 'failure', 'stalled')
+               for mu in limit_mm for h in heights for k in range(3)]
+    points = []
+    for mu in limit_mm:
+        entry = step_limit(results, 'fixed', heights, mu_static=mu)
+        points.append({**entry, 'mu_static': mu, 'mu_kinetic': 0.75 * mu})
+    assert [p['height_50_m'] for p in points] == pytest.approx([0.085, 0.095, 0.105])
+    choice = choose_friction(points)
+    assert choice['method'] == 'height_50' and choice['mu_static'] == pytest.approx(1.02)
+    doc = {'profile': 'p', 'runs_per_height': 3, 'seed': 0, 'machine': 'cpu', 'wall_s': 1.0,
+           'errors': 0, 'target_m': 0.096, 'tolerance_m': 0.004, 'kinetic_ratio': 0.75,
+           'choice': choice, 'points': points, 'yaml': yaml_snippet(choice, 3, heights)}
+    text = write_calibration(tmp_path, doc).read_text()
+    assert 'μs = 1.020' in text and 'mu_static: 1.02' in text
+    assert (tmp_path / 'calibration_limit.png').stat().st_size > 0

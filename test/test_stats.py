@@ -174,8 +174,8 @@ def test_calibration_takes_a_measured_point_beside_a_jump():
 
 
 def test_calibration_reports_nothing_found():
-    points = [_point(0.6, None, 'below_grid', 0.06, 0.0), _point(0.8, None, 'below_grid',
-                                                                  0.06, 0.125)]
+    points = [_point(0.6, None, 'below_grid', 0.06, 0.0),
+              _point(0.8, None, 'below_grid', 0.06, 0.125)]
     choice = choose_friction(points)
     assert choice['method'] == 'none' and choice['mu_static'] is None
     assert yaml_snippet(choice, 8, [0.06]).startswith('#')

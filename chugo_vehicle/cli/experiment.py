@@ -25,7 +25,7 @@ import time
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.eval import calibration, report
 from chugo_vehicle.eval.episode import ENGINES, EpisodeResult, EpisodeSpec, run_episode
-from chugo_vehicle.eval.results import aggregate, machine, step_limit, STEP_HEIGHT_M
+from chugo_vehicle.eval.results import aggregate, machine, STEP_HEIGHT_M, step_limit
 
 #: Every controller mode the experiment accepts (DESIGN.md).
 MODES = ('fixed', 'proposed', 'oracle', 'traction')
@@ -89,7 +89,7 @@ def _names(text: str, allowed, what: str) -> list[str]:
         raise ChugoError(f'unknown {what} {", ".join(unknown)}; expected {", ".join(allowed)}')
     if not names:
         raise ChugoError(f'no {what} given')
-    return list(dict.fromkeys(names))
+    return [n for n in allowed if n in names]     # the canonical order, once each
 
 
 def _numbers(text: str, what: str, low: float, high: float) -> list[float]:
@@ -180,9 +180,13 @@ def plan(scenarios, modes, sweep_modes, heights, *, profile: str, runs: int,
 
 
 def _write_runs(out: Path, results) -> None:
+    """Write every run to runs.jsonl; refuse to summarise when no run gave an outcome."""
     with open(out / 'runs.jsonl', 'w') as f:
         for r in results:
             f.write(json.dumps(r.as_dict(), default=str) + '\n')
+    if results and all(r.outcome == 'error' for r in results):
+        raise ChugoError(f'all {len(results)} runs ended in an error, the first: '
+                         f'{results[0].reason} (runs: {out / "runs.jsonl"})')
 
 
 def _validate(args) -> dict:

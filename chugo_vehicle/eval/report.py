@@ -22,7 +22,7 @@ TITLES = {'flat': 'Flat floor, 1 m cruise (the tracking floor)',
 STATISTICS_NOTE = (
     'Each cell is `runs_per_cell` runs with seeds seed … seed+N−1; the seed draws the sensor '
     'noise (and the physical perturbations of the profile, where the simulator has them). '
-    'Values are the mean over runs of each run\'s average, with a 95 % percentile-bootstrap '
+    "Values are the mean over runs of each run's average, with a 95 % percentile-bootstrap "
     'interval (2000 resamples, fixed seed); success rates carry a Wilson interval; ratios are '
     'mean(controller)/mean(fixed) over runs paired by seed, bootstrapped over seed pairs; the '
     '50 % step height is interpolated on an isotonic fit of the success curve, bootstrapped '
@@ -86,12 +86,12 @@ def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
              f'simulator profile **{doc["profile"]}**, {doc["runs_per_cell"]} runs per cell '
              f'from seed {doc["seed"]}; wall time {fmt(doc.get("wall_s", 0) / 60)} min; '
              f'{doc.get("errors", 0)} runs ended in an error. Numbers: `results.json`; every '
-             'run: `runs.jsonl`; bags of each cell\'s first seed in `bags/`.', '',
+             "run: `runs.jsonl`; bags of each cell's first seed in `bags/`.", '',
              STATISTICS_NOTE, '',
              'Averaging within a run (docs/evaluation.md): mean |ratio| over the samples where '
              'the wheel and its reference turn faster than 0.5 rad/s, after the first 0.5 s; '
              'lateral wheels 2 and 6 excluded; group = mean of its wheels, average = mean of '
-             'the groups. Slip per eq. (20) with the middle axle\'s world speed as v_w.', '']
+             "the groups. Slip per eq. (20) with the middle axle's world speed as v_w.", '']
     for scenario in TITLES:
         cells = [c for c in doc['cells'] if c['scenario'] == scenario]
         if not cells:
