@@ -167,3 +167,41 @@ def test_calibration_report_from_synthetic_runs(tmp_path):
     text = write_calibration(tmp_path, doc).read_text()
     assert 'μs = 1.020' in text and 'mu_static: 1.02' in text
     assert (tmp_path / 'calibration_limit.png').stat().st_size > 0
+
+
+def test_run_planned_records_the_planned_runs_through_the_graph(monkeypatch, tmp_path):
+    import chugo_vehicle.cli.experiment as experiment
+    calls = []
+
+    def fake(spec, engine, **kwargs):
+        calls.append((spec.label(), engine, kwargs))
+        if spec.seed == 2:
+            raise ValueError('broken\nsecond line')
+        return EpisodeResult(spec, 'success')
+
+    monkeypatch.setattr(experiment, 'run_episode', fake)
+    cell = EpisodeSpec('step', 'fixed', 'p', 0)
+    curve = EpisodeSpec('step', 'fixed', 'p', 1, 0.12)
+    plan_kwargs = {'bags_dir': str(tmp_path), 'record': {cell.label()}, 'measure_all': False}
+    experiment.run_planned(cell, 'core', plan_kwargs)
+    experiment.run_planned(curve, 'core', plan_kwargs)
+    assert calls[0] == (cell.label(), 'graph', {'record': tmp_path / cell.label(),
+                                                'measure': True})
+    assert calls[1] == (curve.label(), 'core', {'measure': False})
+    broken = experiment.run_planned(EpisodeSpec('flat', 'fixed', 'p', 2), 'core', plan_kwargs)
+    assert broken.outcome == 'error' and broken.reason == 'ValueError: broken'
+
+
+def _echo(spec, engine, kwargs):
+    import time
+    time.sleep(0.01 * (3 - spec.seed % 3))
+    return EpisodeResult(spec, 'error' if spec.seed == 4 else 'success', wall_s=0.1)
+
+
+def test_run_many_fallback_keeps_order_and_reports_progress():
+    from chugo_vehicle.cli.experiment import _run_many
+    specs = [EpisodeSpec('flat', 'fixed', 'p', k) for k in range(6)]
+    seen = []
+    results = _run_many(specs, 'graph', 3, lambda *a: seen.append(a[:3]), _echo)
+    assert [r.spec for r in results] == specs
+    assert [s[0] for s in seen] == list(range(1, 7)) and seen[-1] == (6, 6, 1)

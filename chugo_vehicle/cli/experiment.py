@@ -118,47 +118,65 @@ def describe(spec: EpisodeSpec) -> str:
 
 
 class Progress:
-    """Print one line per finished run: done/total, ETA, non-successes so far."""
+    """Print one line per finished run: done/total, ETA, runs ended in an error so far."""
 
-    def __init__(self, total: int):
-        self.total = total
-        self.failures = 0
+    def __init__(self):
         self.started = time.monotonic()
 
-    def __call__(self, done: int, total: int, result: EpisodeResult) -> None:
+    def __call__(self, done: int, total: int, failures: int, result: EpisodeResult) -> None:
         """Report ``result``, the ``done``-th of ``total`` to finish."""
-        self.failures += not result.success
         elapsed = time.monotonic() - self.started
         eta = elapsed / done * (total - done) / 60.0
-        print(f'[{done}/{total}] ETA {eta:.1f} min, failures {self.failures} | '
+        print(f'[{done}/{total}] ETA {eta:.1f} min, failures {failures} | '
               f'{describe(result.spec)}: {outcome_text(result)} ({result.wall_s:.1f} s)',
               flush=True)
 
 
-def _run_many(specs, engine='graph', jobs=1, progress=None, record=None, measure=None):
-    """Run ``specs`` ``jobs`` at a time; results in spec order, a crash as outcome 'error'.
+def run_planned(spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
+    """Run one run of an experiment, recording and measuring it as planned.
 
-    Stand-in for the engine's ``run_many`` (same call): ``record(spec)`` gives a bag
-    directory or ``None``, ``measure(spec)`` whether to compute slip and disturbance.
+    ``kwargs``: ``bags_dir`` and ``record`` (the labels of the runs to record),
+    ``measure_all`` (else only runs at a cell's own obstacle are measured), and any further
+    keyword of the engine's runner. A run to record goes through the ``graph`` engine,
+    the one that writes bags (``core`` equals it stream for stream). A module-level function,
+    so that a process pool can send it; an exception becomes an ``error`` result.
+    """
+    kwargs = dict(kwargs)
+    bags_dir = kwargs.pop('bags_dir', None)
+    record = kwargs.pop('record', ())
+    measure = kwargs.pop('measure_all', False) or spec.height_m is None
+    start = time.monotonic()
+    try:
+        if bags_dir is not None and spec.label() in record:
+            extra = {'env': kwargs['env']} if 'env' in kwargs else {}
+            return run_episode(spec, 'graph', record=Path(bags_dir) / spec.label(),
+                               measure=measure, **extra)
+        return run_episode(spec, engine, measure=measure, **kwargs)
+    except Exception as exc:     # noqa: B902 - a run's failure is reported, not raised
+        return EpisodeResult(spec, 'error', f'{type(exc).__name__}: {exc}'.splitlines()[0],
+                             wall_s=time.monotonic() - start)
+
+
+def _run_many(specs, engine='graph', jobs=1, progress=None, runner=None, **kwargs):
+    """Run ``specs`` ``jobs`` at a time; results in spec order.
+
+    Stand-in, with the same call, for ``chugo_vehicle.eval.episode.run_many``:
+    ``runner(spec, engine, kwargs)`` runs one, ``progress(done, total, failures, result)``
+    is called after each (failures: runs ended in an error so far).
     """
     specs = list(specs)
     results: list = [None] * len(specs)
-
-    def one(i):
-        spec = specs[i]
-        try:
-            return i, run_episode(spec, engine, record=record(spec) if record else None,
-                                  measure=measure(spec) if measure else True)
-        except (ChugoError, OSError, ValueError) as exc:
-            return i, EpisodeResult(spec, 'error', str(exc).splitlines()[0])
-
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = [pool.submit(one, i) for i in range(len(specs))]
+    failures = 0
+    pool = ThreadPoolExecutor(max_workers=max(1, jobs))
+    try:
+        futures = {pool.submit(runner, spec, engine, kwargs): i for i, spec in enumerate(specs)}
         for done, future in enumerate(as_completed(futures), start=1):
-            i, result = future.result()
-            results[i] = result
+            result = results[futures[future]] = future.result()
+            failures += result.outcome == 'error'
             if progress is not None:
-                progress(done, len(specs), result)
+                progress(done, len(specs), failures, result)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)    # Ctrl-C: start no further run
     return results
 
 
@@ -211,20 +229,14 @@ def run(args) -> int:
         return _calibrate(args, sel, out)
     specs = plan(sel['scenarios'], sel['modes'], sel['sweep_modes'], sel['heights'],
                  profile=args.profile, runs=args.runs, seed=args.seed)
-    first = {s for s in specs if s.height_m is None and s.seed == args.seed}
-
-    def record(spec):
-        if args.record_all or spec in first:
-            return out / 'bags' / spec.label()
-        return None
-
-    def measure(spec):
-        return spec.height_m is None or args.record_all
-
+    record = {s.label() for s in specs
+              if args.record_all or (s.height_m is None and s.seed == args.seed)}
     started = time.monotonic()
     print(f'chugo experiment: {len(specs)} runs, {args.jobs} at a time, engine {args.engine}, '
           f'profile {args.profile} -> {out}', flush=True)
-    results = _run_many(specs, args.engine, args.jobs, Progress(len(specs)), record, measure)
+    results = _run_many(specs, args.engine, args.jobs, Progress(), run_planned,
+                        bags_dir=str(out / 'bags'), record=record,
+                        measure_all=args.record_all)
     _write_runs(out, results)
     meta = {'profile': args.profile, 'runs_per_cell': args.runs, 'seed': args.seed,
             'machine': machine(), 'name': name, 'engine': args.engine, 'jobs': args.jobs,
@@ -247,8 +259,7 @@ def _calibrate(args, sel, out: Path) -> int:
     started = time.monotonic()
     print(f'chugo experiment --calibrate: {len(specs)} runs of fixed, {args.jobs} at a time',
           flush=True)
-    results = _run_many(specs, args.engine, args.jobs, Progress(len(specs)),
-                        measure=lambda spec: False)
+    results = _run_many(specs, args.engine, args.jobs, Progress(), run_planned)
     _write_runs(out, results)
     points = []
     for mu in sel['mu_grid']:
