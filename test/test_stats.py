@@ -122,7 +122,7 @@ def test_height_50_interval_and_determinism():
 def test_height_50_all_success_and_all_fail_are_flagged():
     up = height_50(_trials([1.0, 1.0, 1.0]))
     assert up['height_50_m'] is None and up['status'] == 'above_grid'
-    assert up['bound_m'] == 0.08 and up['censored_fraction'] == 1.0
+    assert up['bound_m'] == 0.08 and up['censored_fraction'] == 1.0 and up['ci95'] is None
     down = height_50(_trials([0.0, 0.0]))
     assert down['status'] == 'below_grid' and down['bound_m'] == 0.06
     assert height_50([])['status'] == 'empty'

@@ -171,7 +171,8 @@ def height_50(trials: Iterable[tuple[float, bool]], *, n_boot: int = N_BOOT,
 
     The bootstrap resamples the runs within each height. A resample whose curve does not
     cross inside the grid contributes the grid end it is censored at, and
-    ``censored_fraction`` says how often that happened (0 for a clean interval).
+    ``censored_fraction`` says how often that happened (0 for a clean interval). When the
+    curve itself does not cross, ``ci95`` is ``None`` and ``bound_m`` the bound.
     Keys: ``height_50_m`` (``None`` unless crossed), ``ci95``, ``status``, ``bound_m``,
     ``censored_fraction``, ``curve``.
     """
@@ -195,7 +196,8 @@ def height_50(trials: Iterable[tuple[float, bool]], *, n_boot: int = N_BOOT,
         if c.status != 'crossed':
             censored += 1
         samples.append(c.height_m if c.height_m is not None else c.bound_m)
-    lo, hi = _percentiles(np.array(samples, dtype=float), level)
-    out['ci95'] = [lo, hi]
     out['censored_fraction'] = censored / n_boot
+    if crossing.status == 'crossed':       # a censored limit has a bound, not an interval
+        lo, hi = _percentiles(np.array(samples, dtype=float), level)
+        out['ci95'] = [lo, hi]
     return out
