@@ -96,6 +96,7 @@ def test_aggregate_shape_and_known_numbers(tmp_path):
     (['--scenarios', 'flat,moon'], 'unknown scenario moon'),
     (['--modes', 'fixed,magic'], 'unknown mode magic'),
     (['--jobs', '0'], '--jobs must be at least 1'),
+    (['--engine', 'warp'], 'unknown engine warp'),
     (['--heights', '0.09,abc'], '--heights must be comma-separated numbers'),
 ])
 def test_bad_input_is_one_line_and_nonzero(tmp_path, argv, message):

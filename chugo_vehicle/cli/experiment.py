@@ -66,8 +66,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--seed', type=int, default=0, help='base seed: run k has seed+k')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
                         help='runs at once (default: the number of CPUs)')
-    parser.add_argument('--engine', default=ENGINES[0], choices=ENGINES,
-                        help='how a run is executed (eval/episode.py)')
+    parser.add_argument('--engine', default=ENGINES[0],
+                        help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py)')
     parser.add_argument('--no-sweep', action='store_true', help='skip the step-limit curves')
     parser.add_argument('--sweep-modes', default='fixed,proposed',
                         help='modes whose step-limit curve is measured')
@@ -212,6 +212,8 @@ def _validate(args) -> dict:
         raise ChugoError(f'--runs must be at least 1, got {args.runs}')
     if args.jobs < 1:
         raise ChugoError(f'--jobs must be at least 1, got {args.jobs}')
+    if args.engine not in ENGINES:
+        raise ChugoError(f'unknown engine {args.engine}; expected {", ".join(ENGINES)}')
     return {'scenarios': _names(args.scenarios, SCENARIOS, 'scenario'),
             'modes': _names(args.modes, MODES, 'mode'),
             'sweep_modes': [] if args.no_sweep else _names(args.sweep_modes, MODES, 'mode'),
