@@ -5,6 +5,12 @@ This is the unit every table cell, ratio and step-limit point is built from
 
 - ``graph``: the full node graph through ``chugo run`` (separate processes, real DDS, lockstep),
   recorded as a bag and evaluated from the bag — what a user's run does.
+- ``core``: the same closed loop in this process (:mod:`chugo_vehicle.eval.pipeline`): the
+  nodes' ROS-free classes in the graph's lockstep order, no processes, no DDS, no bag; the
+  streams it keeps are turned into the same series by the bag reader's own alignment.
+  ``test/test_episode_engines.py`` checks that both engines record the same control streams.
+
+:func:`run_many` runs a list of episodes on ``jobs`` workers, results in the list's order.
 
 Engines return the same :class:`EpisodeResult`, so the statistics never know which ran.
 """
@@ -19,12 +25,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Callable, Sequence
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.metrics import evaluate
 
 #: The engines :func:`run_episode` knows.
-ENGINES = ('graph',)
+ENGINES = ('graph', 'core')
 #: Samples before this time are the start-up transient and not measured [s].
 T_START_S = 0.5
 
@@ -98,30 +105,45 @@ def _chugo() -> str:
     return str(Path(sys.prefix) / 'bin' / 'chugo')
 
 
+def run_argv(spec: EpisodeSpec) -> list[str]:
+    """Return the ``chugo run`` arguments (after ``run``) of ``spec``; both engines use them."""
+    argv = [spec.scenario, '--controller', spec.controller, '--seed', str(spec.seed),
+            '--profile', spec.profile]
+    if spec.height_m is not None:
+        argv += ['--height', f'{spec.height_m:.4f}']
+    if spec.mu_static is not None:
+        argv += ['--mu-static', f'{spec.mu_static:.4f}']
+    if spec.mu_kinetic is not None:
+        argv += ['--mu-kinetic', f'{spec.mu_kinetic:.4f}']
+    return argv
+
+
+def _t_s(value) -> float | None:
+    try:
+        return float(value) if value is not None else None
+    except (TypeError, ValueError):
+        return None
+
+
 def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = True,
-              timeout_s: float = 600.0) -> EpisodeResult:
-    """Run ``spec`` through the node graph (``chugo run``); measure from its bag."""
+              timeout_s: float = 600.0, env: dict | None = None) -> EpisodeResult:
+    """Run ``spec`` through the node graph (``chugo run``); measure from its bag.
+
+    ``env``: the child's environment (default: this process's).
+    """
     from chugo_vehicle.core.vehicle import load_vehicle
     from chugo_vehicle.eval.series import configuration_error, load_run
     from chugo_vehicle.paths import config_path
     with tempfile.TemporaryDirectory(prefix='chugo_episode_') as tmp:
         summary_path = Path(tmp) / 'summary.json'
         bag = record if record is not None else (Path(tmp) / 'bag' if measure else None)
-        argv = [_chugo(), 'run', spec.scenario, '--controller', spec.controller,
-                '--seed', str(spec.seed), '--profile', spec.profile,
-                '--summary-json', str(summary_path)]
-        if spec.height_m is not None:
-            argv += ['--height', f'{spec.height_m:.4f}']
-        if spec.mu_static is not None:
-            argv += ['--mu-static', f'{spec.mu_static:.4f}']
-        if spec.mu_kinetic is not None:
-            argv += ['--mu-kinetic', f'{spec.mu_kinetic:.4f}']
+        argv = [_chugo(), 'run', *run_argv(spec), '--summary-json', str(summary_path)]
         if bag is not None:
             argv += ['--record', str(bag)]
         start = time.monotonic()
         try:
             proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s,
-                                  env=dict(os.environ))
+                                  env=dict(os.environ) if env is None else env)
         except subprocess.TimeoutExpired:
             return EpisodeResult(spec, 'error', f'no end after {timeout_s:.0f} s wall',
                                  wall_s=time.monotonic() - start)
@@ -131,7 +153,7 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
             return EpisodeResult(spec, 'error', tail[0], wall_s=wall)
         result = EpisodeResult(spec, summary.get('outcome') or 'error',
-                               summary.get('reason', ''), summary.get('t_s'), wall,
+                               summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
                                bag=str(record) if record is not None else None)
         if summary.get('alpha_error'):
             result.extra['alpha_error'] = summary['alpha_error']
@@ -146,8 +168,45 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         return result
 
 
+def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = False,
+             controller_yaml: str | Path | None = None) -> EpisodeResult:
+    """Run ``spec`` in this process (:mod:`chugo_vehicle.eval.pipeline`); measure its streams.
+
+    ``keep_topics``: also return the recorded streams in ``extra['topics']`` (for checks).
+    """
+    from chugo_vehicle.core.vehicle import load_vehicle
+    from chugo_vehicle.eval.pipeline import alpha_error_summary, run_pipeline
+    from chugo_vehicle.eval.series import configuration_error, run_from_topics
+    from chugo_vehicle.paths import config_path
+    start = time.monotonic()
+    try:
+        run = run_pipeline(run_argv(spec), controller_yaml=controller_yaml)
+    except ChugoError as exc:
+        return EpisodeResult(spec, 'error', str(exc), wall_s=time.monotonic() - start)
+    result = EpisodeResult(spec, run.outcome, run.reason, run.t_end_s, 0.0)
+    result.extra['counters'] = run.counters
+    if measure:
+        try:
+            recorded = run_from_topics(run.topics, load_vehicle(config_path('vehicle.yaml')),
+                                       spec.label())
+            result.slip, result.disturbance, extra = measures(recorded.series)
+            result.extra.update(extra)
+            result.extra['configuration_error'] = configuration_error(recorded)
+            alpha = alpha_error_summary(recorded.configuration, recorded.configuration_true)
+            if alpha:
+                result.extra['alpha_error'] = alpha
+        except ChugoError as exc:
+            result.extra['measure_error'] = str(exc)
+    if keep_topics:
+        result.extra['topics'] = run.topics
+    result.wall_s = time.monotonic() - start
+    return result
+
+
 def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeResult:
     """Run one episode with ``engine`` (one of :data:`ENGINES`)."""
     if engine == 'graph':
         return run_graph(spec, **kwargs)
+    if engine == 'core':
+        return run_core(spec, **kwargs)
     raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')

@@ -117,7 +117,18 @@ def load_run(path: str | Path, vehicle: VehicleDescription) -> RecordedRun:
 
     :raises ChugoError: if the bag lacks ``wheel_states`` or ``wheel_references``.
     """
-    data = read_topics(path)
+    return run_from_topics(read_topics(path), vehicle, path)
+
+
+def run_from_topics(data: dict, vehicle: VehicleDescription,
+                    path: str | Path = 'run') -> RecordedRun:
+    """Build a :class:`RecordedRun` from {topic: [(stamp_ns, message), ...]}.
+
+    The one alignment rule of every engine (a bag read by :func:`read_topics`, or the
+    in-process pipeline's messages): rows are the ``wheel_states`` stamps, joined by stamp.
+
+    :raises ChugoError: if ``wheel_states`` or ``wheel_references`` is missing.
+    """
     names = vehicle.wheel_names
     states = data['wheel_states']
     if not states:

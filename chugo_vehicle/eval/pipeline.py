@@ -1,0 +1,510 @@
+"""The ``core`` engine: the lockstep node graph's closed loop in one process (ROS-free).
+
+One sample at stamp t goes through the same classes, in the same order and with the same
+timing rules as in ``chugo run`` (lockstep):
+
+1. ``vehicle_sim``: :meth:`VehicleSimulator.sample` → wheel states, analog volts, truth;
+2. the driver of ``chugo run`` (its ``sim/odom`` callback): on the samples that cross a
+   multiple of 50 ms it stamps a command with t, the heading hold clamped to ±1 rad/s;
+3. ``sensor_bridge``: :class:`ChannelCalibration` and :class:`AngleFilter` per channel;
+4. ``body_estimator``: :class:`ConfigurationEstimator`, the singularity check and
+   :class:`ConfigurationOdometry` (an exception in any drops the sample, as in the node);
+5. ``reference_generator``: the stamped command in effect at t (stamped before t; the
+   first sample also takes one stamped at t; unstamped ones at once), its timeout,
+   :func:`limit_twist`, then K(q)·Ẋ from the estimate (``proposed``), FLAT (``fixed``) or
+   the simulator's truth (``oracle``);
+6. ``traction_controller``: the reference stamped strictly before t (in lockstep: the one
+   computed from sample t−1), its timeout, dt from the previous answer, :class:`WheelPid`
+   with the common saturation c;
+7. ``vehicle_sim``: :meth:`apply_torques`, :meth:`step` → sample t + period.
+
+Every stage checks its inputs as its node does and drops what the node drops; the graph then
+answers with the newest older reference after ``reference_wait_s`` of wall time, which is
+what stage 6 does at once. Settings come from ``config/controller.yaml`` with the overrides
+``chugo run`` gives each node (:func:`node_overrides`); the simulator from the same
+parameters ``chugo run`` gives ``vehicle_sim`` (its parser and ``_sim_args``). The recorded
+streams are the messages the graph's bag would hold (as float64, which CDR keeps exactly),
+turned into a :class:`RecordedRun` by the bag reader's own :func:`run_from_topics`.
+"""
+from __future__ import annotations
+
+import argparse
+from collections import deque
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import yaml
+
+from chugo_vehicle.core.commands import limit_twist
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.params import (bridge_settings, bridge_specs, CHANNELS,
+                                       controller_settings, controller_specs,
+                                       estimator_settings, estimator_specs,
+                                       reference_settings, reference_specs)
+from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.core.vehicle import load_vehicle, VehicleDescription
+from chugo_vehicle.paths import config_path
+
+#: Node sections of config/controller.yaml, in the order of the chain.
+NODES = ('sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller')
+#: body_estimator: a stamp this far ahead of the newest accepted one is dropped [s].
+MAX_STAMP_JUMP_S = 5.0
+#: reference_generator's queue of stamped commands.
+CMD_QUEUE = 50
+
+
+def stamp_s(stamp_ns: int) -> float:
+    """Return a stamp in seconds exactly as the nodes compute it (``sec + nanosec·1e-9``)."""
+    return stamp_ns // 1_000_000_000 + (stamp_ns % 1_000_000_000) * 1e-9
+
+
+def node_overrides(node: str, controller: str) -> dict:
+    """Return the parameter overrides ``chugo run`` (lockstep, its own driver) gives ``node``.
+
+    This is the one place a controller name reaches the pipeline's nodes.
+    """
+    if node == 'reference_generator':
+        return {'model': controller, 'use_stamped_cmd_vel': True}
+    return {}
+
+
+def _flatten(section: dict, prefix: str = '') -> dict:
+    out = {}
+    for key, value in (section or {}).items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def node_parameters(node: str, specs, overrides: dict | None = None,
+                    path: str | Path | None = None) -> dict:
+    """Return a node's parameter values: declared defaults < controller.yaml < overrides."""
+    path = Path(path) if path is not None else config_path('controller.yaml')
+    try:
+        document = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+        section = (document.get(node) or {}).get('ros__parameters') or {}
+    except (OSError, yaml.YAMLError, AttributeError) as exc:
+        raise ChugoError(f'cannot read {path}: {exc}') from None
+    values = {s.name: s.default for s in specs}
+    values.update(_flatten(section))
+    values.update(overrides or {})
+    return values
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    """The four nodes' validated settings."""
+
+    bridge: object
+    estimator: object
+    reference: object
+    controller: object
+
+    @classmethod
+    def load(cls, vehicle: VehicleDescription, controller: str,
+             path: str | Path | None = None) -> 'PipelineSettings':
+        """Read config/controller.yaml (or ``path``) with ``chugo run``'s overrides."""
+        limit = vehicle.motor.torque_limit_nm
+
+        def values(node, specs):
+            return node_parameters(node, specs, node_overrides(node, controller), path)
+
+        return cls(
+            bridge=bridge_settings(values('sensor_bridge', bridge_specs())),
+            estimator=estimator_settings(values('body_estimator', estimator_specs())),
+            reference=reference_settings(values('reference_generator', reference_specs())),
+            controller=controller_settings(
+                values('traction_controller', controller_specs(limit)), limit))
+
+
+# ---------------------------------------------------------------- the nodes' logic
+class BridgeStage:
+    """sensor_bridge: volts → (joint_1, joint_2, pitch, roll) as (angle, rate) pairs."""
+
+    OUTPUTS = {'pot_joint_1': 'joint_1', 'pot_joint_2': 'joint_2', 'tilt_1': 'pitch',
+               'tilt_2': 'roll'}
+
+    def __init__(self, settings):
+        self.settings = settings
+        self._filters = {ch: AngleFilter(settings.filter_time_constant_s, settings.max_gap_s)
+                         for ch in CHANNELS}
+        self._last_stamp = None
+        self.dropped = 0
+
+    def update(self, t: float, volts) -> dict | None:
+        """Return {output: (angle, rate)} for one reading, or None if the node drops it."""
+        try:
+            if not all(math.isfinite(v) for v in volts):
+                raise ChugoError('non-finite position')
+            if t < 0.0:
+                raise ChugoError('negative header stamp')
+            if self._last_stamp is not None and t < self._last_stamp:
+                raise ChugoError('stamp goes backwards')
+            angles = {ch: self.settings.channels[ch].to_angle(float(v))
+                      for ch, v in zip(CHANNELS, volts)}
+        except ChugoError:
+            self.dropped += 1
+            return None
+        self._last_stamp = t
+        return {self.OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
+
+
+class EstimatorStage:
+    """body_estimator: joints + tilt + wheel speeds → the configuration values (or None)."""
+
+    def __init__(self, vehicle: VehicleDescription, settings):
+        self.vehicle = vehicle
+        self.settings = settings
+        self.estimator = ConfigurationEstimator(vehicle, settings.estimator)
+        self.odometry = ConfigurationOdometry(vehicle)
+        self.kinematics = self.odometry.kinematics
+        self._last_t = None
+        self.dropped = 0
+
+    def _stamp_ok(self, t: float) -> bool:
+        return math.isfinite(t) and t >= 0.0 and not (
+            self._last_t is not None and t > self._last_t + MAX_STAMP_JUMP_S)
+
+    def update(self, t: float, bridged: dict | None, omega: np.ndarray) -> np.ndarray | None:
+        """Return θa, θb, α_rear, α_middle, α_front at ``t``, or None if nothing is published."""
+        if bridged is None or not self._stamp_ok(t):
+            self.dropped += 1
+            return None
+        theta_a = float(bridged['joint_1'][0])
+        limit = self.vehicle.pitch_joint
+        pitch, roll = float(bridged['pitch'][0]), float(bridged['roll'][0])
+        if not limit.lower_rad - 0.2 <= theta_a <= limit.upper_rad + 0.2 or \
+                not (math.isfinite(pitch) and math.isfinite(roll)) or \
+                abs(roll) > math.pi / 2 or abs(pitch) > math.pi / 2 or \
+                not np.isfinite(omega).all() or \
+                np.max(np.abs(omega)) > self.settings.max_wheel_speed_radps:
+            self.dropped += 1
+            return None
+        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
+            return None                       # done already
+        if self._last_t is not None and t < self._last_t - 1.0:
+            self.estimator.reset()
+            self.odometry.reset()
+        self._last_t = t
+        theta_b = -pitch                      # θb = −pitch (REP-103)
+        try:
+            q = self.estimator.update(t, theta_a, theta_b, omega).q
+            self.kinematics.inverse(q)        # the node's singularity flag (may raise)
+            self.odometry.update(t, omega, q)
+        except ChugoError:
+            self.dropped += 1
+            return None
+        return q.as_array()
+
+
+class ReferenceStage:
+    """reference_generator with stamped cmd_vel: command in effect → limit → K(q)·Ẋ."""
+
+    def __init__(self, vehicle: VehicleDescription, settings):
+        self.settings = settings
+        self.model = settings.model
+        self.kinematics = Kinematics(vehicle, min_cos=settings.min_cos)
+        self._stamped = deque(maxlen=CMD_QUEUE)   # (stamp [s] or None, receipt [s], twist)
+        self._last_twist = None
+        self._last_t = None
+        self.dropped = 0
+        self.timeouts = 0
+
+    @property
+    def oracle(self) -> bool:
+        """Return True if the references follow the simulator's ground truth."""
+        return self.model is ReferenceModel.ORACLE
+
+    def command(self, stamp: float, receipt_s: float, linear, angular) -> None:
+        """Take one TwistStamped (``stamp`` 0 = unstamped) received at node time ``receipt_s``."""
+        twist = np.array([linear[0], linear[1], angular[2]], dtype=float)
+        rest = (linear[2], angular[0], angular[1])
+        s = self.settings
+        if not (np.all(np.isfinite(twist)) and all(math.isfinite(v) for v in rest)) or \
+                np.max(np.abs(twist[:2])) > s.cmd_linear_max_mps or \
+                abs(twist[2]) > s.cmd_angular_max_radps:
+            self.dropped += 1
+            return
+        self._stamped.append((stamp if stamp > 0.0 else None, receipt_s, twist))
+
+    def _in_effect(self, t: float, first: bool, now_s: float):
+        chosen = None
+        for index, (stamp, _, _) in enumerate(self._stamped):
+            if stamp is None or stamp < t or (first and stamp <= t):
+                chosen = index
+        if chosen is None:
+            return None
+        for _ in range(chosen):
+            self._stamped.popleft()
+        stamp, receipt, twist = self._stamped[0]
+        return (t - stamp if stamp is not None else now_s - receipt), twist
+
+    def update(self, t: float, values: np.ndarray | None, now_s: float) -> np.ndarray | None:
+        """Return ω_ref for the configuration sample at ``t`` (None: nothing published)."""
+        if values is None:
+            return None
+        if t < 0.0 or not np.isfinite(values).all() or np.max(np.abs(values)) > math.pi:
+            self.dropped += 1
+            return None
+        q = BodyConfiguration.from_sequence(values)
+        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
+            self.dropped += 1
+            return None
+        first = self._last_t is None
+        dt = 0.0 if first else t - self._last_t
+        self._last_t = t
+        s = self.settings
+        twist = np.zeros(3)
+        command = self._in_effect(t, first, now_s)
+        if command is not None:
+            if command[0] > s.cmd_vel_timeout_s:
+                self.timeouts += 1
+            else:
+                twist = command[1]
+        twist = limit_twist(twist, self._last_twist, dt, s)
+        self._last_twist = twist
+        try:
+            omega, _ = self.kinematics.wheel_references(twist, q, self.model)
+        except ChugoError:
+            self.dropped += 1
+            return None
+        return omega
+
+
+class ControllerStage:
+    """traction_controller: the previous sample's reference + ω → PID torques, common c."""
+
+    def __init__(self, n: int, settings):
+        self.settings = settings
+        self.n = n
+        self.pid = WheelPid(n, settings.gains)
+        self._refs = deque(maxlen=32)
+        self._prev_sample_t = None
+        self._last_answer_t = None
+        self.reference_timeouts = 0
+        self.saturated_cycles = 0
+
+    def _valid(self, t: float, values: np.ndarray, last_t) -> bool:
+        return math.isfinite(t) and t >= 0.0 and \
+            not (last_t is not None and t > last_t + MAX_STAMP_JUMP_S) and \
+            bool(np.isfinite(values).all()) and \
+            float(np.max(np.abs(values))) <= self.settings.max_wheel_speed_radps
+
+    def reference(self, t: float, omega_ref: np.ndarray | None) -> None:
+        """Store the reference stamped ``t`` (None: none was published)."""
+        if omega_ref is None:
+            return
+        last = self._refs[-1][0] if self._refs else None
+        if not self._valid(t, omega_ref, last):
+            return
+        if last is not None and t <= last:
+            if t < last - 1.0:
+                self._refs.clear()
+            else:
+                return
+        self._refs.append((t, np.asarray(omega_ref, dtype=float)))
+
+    def answer(self, t: float, omega: np.ndarray) -> np.ndarray | None:
+        """Return the torques answering the wheel sample at ``t`` (None: sample dropped)."""
+        if not self._valid(t, omega, self._prev_sample_t):
+            return None
+        if self._prev_sample_t is not None and t <= self._prev_sample_t:
+            if t < self._prev_sample_t - 1.0:
+                self._refs.clear()
+                self._prev_sample_t = None
+                self._last_answer_t = None
+                self.pid.reset()
+            else:
+                return None
+        self._prev_sample_t = t
+        s = self.settings
+        ref = next(((rt, v) for rt, v in reversed(self._refs) if rt < t), None)
+        if ref is None or t - ref[0] > s.reference_timeout_s:
+            self.pid.reset()
+            self._last_answer_t = None
+            self.reference_timeouts += 1
+            return np.zeros(self.n)
+        dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
+        if not 0.0 < dt <= 10.0 * s.control_period_s:
+            self.pid.reset()
+            dt = s.control_period_s
+        try:
+            result = self.pid.update(ref[1], omega, dt)
+            torque, c = result.torque_nm, result.c
+        except ChugoError:
+            torque, c = np.zeros(self.n), 1.0
+            self.pid.reset()
+        self._last_answer_t = t
+        if c < 1.0:
+            self.saturated_cycles += 1
+        return torque
+
+
+class Driver:
+    """``chugo run``'s driver: the scenario's twist, heading hold from ``sim/odom``."""
+
+    def __init__(self, command, heading_gain: float, period_ns: int):
+        self.linear = [float(command[0]), float(command[1]), 0.0]
+        self.angular = [0.0, 0.0, float(command[2])]
+        self.heading_gain = heading_gain if command[2] == 0.0 else 0.0
+        self.period_ns = period_ns
+        self._yaw0 = None
+        self._last_ns = None
+
+    def on_odom(self, stamp_ns: int, quaternion) -> bool:
+        """Take one sim/odom sample; return True if a command stamped with it goes out."""
+        x, y, z, w = quaternion
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        if self._yaw0 is None:
+            self._yaw0 = yaw
+        previous, self._last_ns = self._last_ns, stamp_ns
+        if previous is None or stamp_ns // self.period_ns <= previous // self.period_ns:
+            return False
+        if self.heading_gain > 0.0:
+            error = math.remainder(self._yaw0 - yaw, 2.0 * math.pi)
+            self.angular[2] = max(-1.0, min(1.0, self.heading_gain * error))
+        return True
+
+
+# ---------------------------------------------------------------- the run
+@dataclass
+class PipelineRun:
+    """What one in-process run gave: the final status, the streams, the counters."""
+
+    outcome: str
+    reason: str
+    t_end_s: float
+    steps: int
+    topics: dict                               # {topic: [(stamp_ns, message), ...]}
+    counters: dict = field(default_factory=dict)
+
+
+def _js(names, **fields):
+    return SimpleNamespace(name=names, **{k: list(map(float, v)) for k, v in fields.items()})
+
+
+def run_args(argv: list[str]) -> argparse.Namespace:
+    """Parse ``chugo run`` arguments with its own parser and checks (no process started)."""
+    from chugo_vehicle.cli import run as run_cli
+    parser = argparse.ArgumentParser(prog='chugo', exit_on_error=False)
+    run_cli.add_parser(parser.add_subparsers(dest='command'))
+    try:
+        args = parser.parse_args(['run', *argv])
+    except (argparse.ArgumentError, SystemExit) as exc:
+        raise ChugoError(f'chugo run {" ".join(argv)}: {exc}') from None
+    run_cli._validate(args, run_cli._scenarios())
+    return args
+
+
+def build_simulator(args: argparse.Namespace):
+    """Return the simulator ``chugo run`` would start for ``args`` (same node parameters)."""
+    from chugo_vehicle.cli.run import _sim_args
+    from chugo_vehicle.nodes import vehicle_sim
+    raw = {name: spec[0] for name, spec in vehicle_sim.PARAMETERS.items()}
+    argv = _sim_args(args)
+    for flag, item in zip(argv[1::2], argv[2::2]):
+        if flag != '-p' or ':=' not in item:
+            continue
+        name, text = item.split(':=', 1)
+        if name not in raw:
+            raise ChugoError(f'vehicle_sim has no parameter {name!r}')
+        raw[name] = yaml.safe_load(text)
+    return vehicle_sim.build_simulator(vehicle_sim.validate(raw))
+
+
+def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
+                 max_steps: int | None = None) -> PipelineRun:
+    """Run ``chugo run ARGV`` (lockstep) in this process; return the streams it records."""
+    from chugo_vehicle.cli.run import _scenarios, CMD_VEL_SIM_PERIOD_NS
+    args = run_args(argv)
+    if args.realtime or args.no_cmd_vel:
+        raise ChugoError('the core engine runs lockstep with its own driver only')
+    vehicle = load_vehicle(config_path('vehicle.yaml'))     # what the nodes load
+    settings = PipelineSettings.load(vehicle, args.controller, controller_yaml)
+    names = list(vehicle.wheel_names)
+    bridge = BridgeStage(settings.bridge)
+    estimator = EstimatorStage(vehicle, settings.estimator)
+    reference = ReferenceStage(vehicle, settings.reference)
+    controller = ControllerStage(len(names), settings.controller)
+    driver = Driver(_scenarios()[args.scenario], args.heading_gain, CMD_VEL_SIM_PERIOD_NS)
+    topics = {k: [] for k in ('wheel_states', 'wheel_references', 'wheel_effort_commands',
+                              'sim/wheel_ground_truth', 'sim/odom', 'body_configuration',
+                              'sim/body_configuration')}
+    cfg_names = list(BodyConfiguration.NAMES)
+    # Before sample 0 the driver sends its twist unstamped (received at node time 0).
+    reference.command(0.0, 0.0, driver.linear, driver.angular)
+    sim = build_simulator(args)
+    try:
+        sample = sim.sample()
+        while True:
+            ns = sample.stamp_ns
+            t = stamp_s(ns)
+            truth = sample.truth
+            omega = np.asarray(sample.wheel_velocity_radps, dtype=float)
+            topics['wheel_states'].append((ns, _js(
+                names, position=sample.wheel_position_rad, velocity=omega,
+                effort=sample.wheel_effort_nm)))
+            topics['sim/wheel_ground_truth'].append((ns, _js(
+                names, position=truth.contact_angle_rad, velocity=truth.axle_speed_mps,
+                effort=truth.normal_force_n)))
+            position = truth.base_position_m
+            topics['sim/odom'].append((ns, SimpleNamespace(pose=SimpleNamespace(
+                pose=SimpleNamespace(position=SimpleNamespace(
+                    x=float(position[0]), y=float(position[1]), z=float(position[2])))))))
+            true_q = truth.configuration.as_array()
+            topics['sim/body_configuration'].append((ns, _js(cfg_names, position=true_q)))
+            sends = driver.on_odom(ns, [float(v) for v in truth.base_orientation_xyzw])
+            values = estimator.update(t, bridge.update(t, [float(v) for v in sample.analog_v]),
+                                      omega)
+            if values is not None:
+                topics['body_configuration'].append((ns, _js(cfg_names, position=values)))
+            omega_ref = reference.update(t, true_q if reference.oracle else values, t)
+            if omega_ref is not None:
+                topics['wheel_references'].append((ns, _js(names, velocity=omega_ref)))
+            torque = controller.answer(t, omega)
+            controller.reference(t, omega_ref)
+            if torque is not None:
+                topics['wheel_effort_commands'].append((ns, _js(names, effort=torque)))
+            if sends:
+                reference.command(t, t, driver.linear, driver.angular)
+            status = sim.status
+            if status.ended or (max_steps is not None and sample.step >= max_steps):
+                break
+            if torque is not None:           # a dropped sample: the simulator holds
+                sim.apply_torques(torque)
+            sample = sim.step()
+    finally:
+        sim.close()
+    text = status.text if status.ended else 'running'
+    head, _, reason = text.partition(':')
+    counters = {'bridge_dropped': bridge.dropped, 'estimator_dropped': estimator.dropped,
+                'reference_dropped': reference.dropped,
+                'cmd_vel_timeouts': reference.timeouts,
+                'reference_timeouts': controller.reference_timeouts,
+                'saturated_cycles': controller.saturated_cycles}
+    return PipelineRun(outcome=head.strip(), reason=reason.strip(),
+                       t_end_s=float(f'{sample.t_s:.3f}'), steps=sample.step, topics=topics,
+                       counters=counters)
+
+
+def alpha_error_summary(configuration: np.ndarray, truth: np.ndarray) -> dict | None:
+    """Return mean / p95 / max |α̂ − α| per group [deg], as ``chugo run`` summarises it."""
+    err = np.abs(configuration[:, 2:5] - truth[:, 2:5])
+    err = err[np.isfinite(err).all(axis=1)]
+    if err.size == 0:
+        return None
+    err = np.degrees(err)
+    return {'samples': int(err.shape[0]),
+            **{f'{stat}_deg': dict(zip(('rear', 'middle', 'front'),
+                                       (round(float(v), 2) for v in values)))
+               for stat, values in (('mean', err.mean(axis=0)),
+                                    ('p95', np.percentile(err, 95, axis=0)),
+                                    ('max', err.max(axis=0)))}}
