@@ -210,3 +210,98 @@ def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeRe
     if engine == 'core':
         return run_core(spec, **kwargs)
     raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
+
+
+def _run_one(spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
+    """Run one episode; an exception becomes an ``error`` result (never lost)."""
+    start = time.monotonic()
+    try:
+        return run_episode(spec, engine, **kwargs)
+    except Exception as exc:     # noqa: B902 - a run's failure is reported, not raised
+        return EpisodeResult(spec, 'error', f'{type(exc).__name__}: {exc}',
+                             wall_s=time.monotonic() - start)
+
+
+def _graph_env() -> dict:
+    """Return the environment of a parallel graph run: it reserves its own ROS domain."""
+    env = dict(os.environ)
+    env.pop('CHUGO_DOMAIN_ID', None)     # else every graph would share that one domain
+    return env
+
+
+def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
+             progress: Callable | None = None, runner: Callable | None = None,
+             **kwargs) -> list[EpisodeResult]:
+    """Run every spec on ``jobs`` workers; return the results in the order of ``specs``.
+
+    ``core``: a process pool (spawned workers; PyBullet and the estimators are per run).
+    ``graph``: ``jobs`` concurrent ``chugo run`` processes, each reserving a ROS domain of its
+    own (``CHUGO_DOMAIN_ID`` is not passed on). A run that raises, or whose worker process
+    dies, is an ``error`` result with the reason; a died worker's other runs are retried
+    once, each in a worker of its own. ``progress(done, total, failures, result)`` is called
+    in this process after every run. ``runner(spec, engine, kwargs)`` replaces the runner
+    (a module-level function, for tests).
+    """
+    if engine not in ENGINES:
+        raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
+    if jobs < 1:
+        raise ChugoError(f'jobs must be >= 1, got {jobs}')
+    specs = list(specs)
+    runner = runner or _run_one
+    results: list[EpisodeResult | None] = [None] * len(specs)
+    state = {'done': 0, 'failures': 0}
+
+    def finish(index: int, result: EpisodeResult) -> None:
+        results[index] = result
+        state['done'] += 1
+        state['failures'] += result.outcome == 'error'
+        if progress is not None:
+            progress(state['done'], len(specs), state['failures'], result)
+
+    if engine == 'graph':
+        kwargs = dict(kwargs)
+        if jobs > 1:
+            kwargs.setdefault('env', _graph_env())
+        if jobs == 1:
+            for index, spec in enumerate(specs):
+                finish(index, runner(spec, engine, kwargs))
+            return results
+        from concurrent.futures import as_completed, ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(runner, spec, engine, kwargs): i
+                       for i, spec in enumerate(specs)}
+            for future in as_completed(futures):
+                finish(futures[future], future.result())
+        return results
+    if jobs == 1 and runner is _run_one:
+        for index, spec in enumerate(specs):
+            finish(index, runner(spec, engine, kwargs))
+        return results
+    broken = _pool_round(specs, range(len(specs)), engine, jobs, runner, kwargs, finish)
+    for index in broken:     # each alone: a run that kills its worker takes no other with it
+        again = _pool_round(specs, [index], engine, 1, runner, kwargs, finish)
+        if again:
+            finish(index, EpisodeResult(specs[index], 'error', 'the worker process died'))
+    return results
+
+
+def _pool_round(specs, indices, engine, jobs, runner, kwargs, finish) -> list[int]:
+    """Run ``indices`` in a spawned process pool; return those lost to a dead worker."""
+    from concurrent.futures import as_completed, ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+    import multiprocessing
+    lost = []
+    context = multiprocessing.get_context('spawn')
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {pool.submit(runner, specs[i], engine, kwargs): i for i in indices}
+        for future in as_completed(futures):
+            index = futures[future]
+            try:
+                result = future.result()
+            except BrokenProcessPool:
+                lost.append(index)
+                continue
+            except Exception as exc:     # noqa: B902 - e.g. an unpicklable result
+                result = EpisodeResult(specs[index], 'error', f'{type(exc).__name__}: {exc}')
+            finish(index, result)
+    return sorted(lost)

@@ -1,0 +1,70 @@
+"""run_many: order, failures reported and never lost, progress; the core engine's settings."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.eval.episode import EpisodeResult, EpisodeSpec, run_core, run_many
+from chugo_vehicle.eval.pipeline import PipelineSettings
+
+pytestmark = pytest.mark.slow
+
+
+def fake_runner(spec, engine, kwargs):
+    """Stand in for a run: seed 13 kills its worker, seed 7 raises, others succeed."""
+    if spec.seed == 13:
+        os._exit(3)
+    if spec.seed == 7:
+        raise RuntimeError('boom')
+    return EpisodeResult(spec, 'success', t_end_s=float(spec.seed), wall_s=0.0)
+
+
+def test_results_keep_the_order_of_the_specs_and_no_failure_is_lost():
+    specs = [EpisodeSpec('step', 'fixed', 'climbing', seed) for seed in (1, 13, 2, 7, 3, 4)]
+    seen = []
+    results = run_many(specs, 'core', jobs=2, runner=fake_runner,
+                       progress=lambda done, total, failures, r: seen.append(
+                           (done, total, failures, r.spec.seed)))
+    assert [r.spec for r in results] == specs
+    outcome = {r.spec.seed: r for r in results}
+    assert outcome[13].outcome == 'error' and 'died' in outcome[13].reason
+    assert outcome[7].outcome == 'error'
+    assert all(outcome[s].outcome == 'success' and outcome[s].t_end_s == s for s in (1, 2, 3, 4))
+    assert len(seen) == len(specs) and seen[-1][:3] == (6, 6, 2)
+    assert [d for d, *_ in seen] == list(range(1, 7))
+
+
+def test_core_runs_in_parallel_equal_the_serial_ones():
+    specs = [EpisodeSpec('step', 'fixed', 'climbing', seed, height_m=0.09) for seed in (0, 1)]
+    specs.append(EpisodeSpec('nowhere', 'fixed', 'climbing', 0))
+    serial = run_many(specs, 'core', jobs=1)
+    parallel = run_many(specs, 'core', jobs=2)
+    assert serial[2].outcome == parallel[2].outcome == 'error'
+    assert 'nowhere' in serial[2].reason
+    for a, b in zip(serial, parallel):
+        assert (a.spec, a.outcome, a.t_end_s, a.slip) == (b.spec, b.outcome, b.t_end_s, b.slip)
+    assert serial[0].outcome == 'success'
+
+
+def test_core_engine_reads_the_nodes_config(tmp_path, prototype):
+    import yaml
+    from chugo_vehicle.paths import config_path
+    document = yaml.safe_load(config_path('controller.yaml').read_text())
+    kp = document['traction_controller']['ros__parameters']['kp']
+    assert PipelineSettings.load(prototype, 'fixed').controller.gains.kp == kp
+    document['traction_controller']['ros__parameters']['kp'] = kp + 0.25
+    changed = tmp_path / 'controller.yaml'
+    changed.write_text(yaml.safe_dump(document))
+    settings = PipelineSettings.load(prototype, 'oracle', changed)
+    assert settings.controller.gains.kp == kp + 0.25
+    assert settings.reference.model.value == 'oracle'
+    assert settings.reference.use_stamped_cmd_vel        # as chugo run starts the node
+
+
+def test_bad_input_is_an_error_result_not_a_traceback():
+    result = run_core(EpisodeSpec('step', 'nonsense', 'climbing', 0))
+    assert result.outcome == 'error' and 'nonsense' in result.reason
+    with pytest.raises(ChugoError):
+        run_many([], 'warp')
