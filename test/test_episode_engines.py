@@ -12,6 +12,7 @@ import pytest
 
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.eval.episode import EpisodeSpec, run_episode
+from chugo_vehicle.eval.pipeline import CONTROLLERS
 from chugo_vehicle.eval.series import read_topics, run_from_topics
 from chugo_vehicle.paths import config_path
 
@@ -26,7 +27,10 @@ def _by_stamp(entries, field):
     return {stamp: np.array(list(getattr(msg, field)), dtype=float) for stamp, msg in entries}
 
 
-@pytest.mark.parametrize('controller', ['proposed', 'fixed'])
+# oracle is left out for time (13.6 s of simulation): its control streams are equal too, but
+# there the estimator is off the lockstep path and the graph's body_configuration stream
+# loses samples under load (docs/evaluation.md, "Engines").
+@pytest.mark.parametrize('controller', [c for c in CONTROLLERS if c != 'oracle'])
 def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller):
     spec = EpisodeSpec('step', controller, 'climbing', seed=3, height_m=0.09)
     bag = tmp_path / 'bag'

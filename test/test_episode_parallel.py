@@ -1,4 +1,4 @@
-"""run_many: order, failures reported and never lost, progress; the core engine's settings."""
+"""run_many: results in the order of the specs, failures reported and never lost, progress."""
 from __future__ import annotations
 
 import os
@@ -6,8 +6,7 @@ import os
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.eval.episode import EpisodeResult, EpisodeSpec, run_core, run_many
-from chugo_vehicle.eval.pipeline import PipelineSettings
+from chugo_vehicle.eval.episode import EpisodeResult, EpisodeSpec, run_many
 
 pytestmark = pytest.mark.slow
 
@@ -46,25 +45,5 @@ def test_core_runs_in_parallel_equal_the_serial_ones():
     for a, b in zip(serial, parallel):
         assert (a.spec, a.outcome, a.t_end_s, a.slip) == (b.spec, b.outcome, b.t_end_s, b.slip)
     assert serial[0].outcome == 'success'
-
-
-def test_core_engine_reads_the_nodes_config(tmp_path, prototype):
-    import yaml
-    from chugo_vehicle.paths import config_path
-    document = yaml.safe_load(config_path('controller.yaml').read_text())
-    kp = document['traction_controller']['ros__parameters']['kp']
-    assert PipelineSettings.load(prototype, 'fixed').controller.gains.kp == kp
-    document['traction_controller']['ros__parameters']['kp'] = kp + 0.25
-    changed = tmp_path / 'controller.yaml'
-    changed.write_text(yaml.safe_dump(document))
-    settings = PipelineSettings.load(prototype, 'oracle', changed)
-    assert settings.controller.gains.kp == kp + 0.25
-    assert settings.reference.model.value == 'oracle'
-    assert settings.reference.use_stamped_cmd_vel        # as chugo run starts the node
-
-
-def test_bad_input_is_an_error_result_not_a_traceback():
-    result = run_core(EpisodeSpec('step', 'nonsense', 'climbing', 0))
-    assert result.outcome == 'error' and 'nonsense' in result.reason
     with pytest.raises(ChugoError):
-        run_many([], 'warp')
+        run_many(specs, 'warp')

@@ -178,7 +178,7 @@ def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = Fal
     from chugo_vehicle.eval.pipeline import alpha_error_summary, run_pipeline
     from chugo_vehicle.eval.series import configuration_error, run_from_topics
     from chugo_vehicle.paths import config_path
-    start = time.monotonic()
+    start, cpu = time.monotonic(), time.process_time()
     try:
         run = run_pipeline(run_argv(spec), controller_yaml=controller_yaml)
     except ChugoError as exc:
@@ -200,6 +200,7 @@ def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = Fal
     if keep_topics:
         result.extra['topics'] = run.topics
     result.wall_s = time.monotonic() - start
+    result.extra['cpu_s'] = time.process_time() - cpu
     return result
 
 

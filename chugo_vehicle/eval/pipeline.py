@@ -30,7 +30,9 @@ from __future__ import annotations
 
 import argparse
 from collections import deque
+import contextlib
 from dataclasses import dataclass, field
+import io
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -51,6 +53,11 @@ from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.vehicle import load_vehicle, VehicleDescription
 from chugo_vehicle.paths import config_path
 
+#: The controller modes whose node logic the stages below mirror. A mode that changes what a
+#: node does (e.g. a torque allocation in the traction_controller) is added here, in
+#: :func:`node_overrides` and in the stage it changes, and to test/test_episode_engines.py;
+#: until then the core engine refuses it rather than run something else.
+CONTROLLERS = ('proposed', 'fixed', 'oracle')
 #: Node sections of config/controller.yaml, in the order of the chain.
 NODES = ('sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller')
 #: body_estimator: a stamp this far ahead of the newest accepted one is dropped [s].
@@ -84,15 +91,25 @@ def _flatten(section: dict, prefix: str = '') -> dict:
     return out
 
 
-def node_parameters(node: str, specs, overrides: dict | None = None,
-                    path: str | Path | None = None) -> dict:
-    """Return a node's parameter values: declared defaults < controller.yaml < overrides."""
+def read_controller_yaml(path: str | Path | None = None) -> dict:
+    """Return config/controller.yaml (or ``path``) as a dict."""
     path = Path(path) if path is not None else config_path('controller.yaml')
     try:
         document = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-        section = (document.get(node) or {}).get('ros__parameters') or {}
-    except (OSError, yaml.YAMLError, AttributeError) as exc:
+    except (OSError, yaml.YAMLError) as exc:
         raise ChugoError(f'cannot read {path}: {exc}') from None
+    if not isinstance(document, dict):
+        raise ChugoError(f'{path}: expected one section per node')
+    return document
+
+
+def node_parameters(node: str, specs, overrides: dict | None = None,
+                    document: dict | None = None) -> dict:
+    """Return a node's parameter values: declared defaults < controller.yaml < overrides."""
+    document = read_controller_yaml() if document is None else document
+    section = (document.get(node) or {}).get('ros__parameters') or {}
+    if not isinstance(section, dict):
+        raise ChugoError(f'controller.yaml: {node}.ros__parameters must be a mapping')
     values = {s.name: s.default for s in specs}
     values.update(_flatten(section))
     values.update(overrides or {})
@@ -113,9 +130,10 @@ class PipelineSettings:
              path: str | Path | None = None) -> 'PipelineSettings':
         """Read config/controller.yaml (or ``path``) with ``chugo run``'s overrides."""
         limit = vehicle.motor.torque_limit_nm
+        document = read_controller_yaml(path)
 
         def values(node, specs):
-            return node_parameters(node, specs, node_overrides(node, controller), path)
+            return node_parameters(node, specs, node_overrides(node, controller), document)
 
         return cls(
             bridge=bridge_settings(values('sensor_bridge', bridge_specs())),
@@ -394,12 +412,15 @@ def _js(names, **fields):
 def run_args(argv: list[str]) -> argparse.Namespace:
     """Parse ``chugo run`` arguments with its own parser and checks (no process started)."""
     from chugo_vehicle.cli import run as run_cli
-    parser = argparse.ArgumentParser(prog='chugo', exit_on_error=False)
+    parser = argparse.ArgumentParser(prog='chugo')
     run_cli.add_parser(parser.add_subparsers(dest='command'))
+    errors = io.StringIO()
     try:
-        args = parser.parse_args(['run', *argv])
-    except (argparse.ArgumentError, SystemExit) as exc:
-        raise ChugoError(f'chugo run {" ".join(argv)}: {exc}') from None
+        with contextlib.redirect_stderr(errors):
+            args = parser.parse_args(['run', *argv])
+    except SystemExit:
+        lines = errors.getvalue().strip().splitlines() or ['invalid arguments']
+        raise ChugoError(f'chugo run {" ".join(argv)}: {lines[-1]}') from None
     run_cli._validate(args, run_cli._scenarios())
     return args
 
@@ -427,6 +448,9 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
     args = run_args(argv)
     if args.realtime or args.no_cmd_vel:
         raise ChugoError('the core engine runs lockstep with its own driver only')
+    if args.controller not in CONTROLLERS:
+        raise ChugoError(f'the core engine does not model controller {args.controller!r} '
+                         f'(it models {", ".join(CONTROLLERS)}): use the graph engine')
     vehicle = load_vehicle(config_path('vehicle.yaml'))     # what the nodes load
     settings = PipelineSettings.load(vehicle, args.controller, controller_yaml)
     names = list(vehicle.wheel_names)

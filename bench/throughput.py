@@ -1,0 +1,116 @@
+"""Benchmark evaluation throughput: runs per hour with the graph and the core engine.
+
+One episode: the 0.09 m step, ``climbing`` profile, ``proposed``, lockstep, 100 Hz control
+(the simulator's default), measured as the statistics measure it (``run_episode``). Timed
+side by side in one run:
+
+1. ``graph``: a fresh ``chugo run`` per episode (five processes, DDS discovery, recorded
+   bag, read back) — runs per hour and simulated s per wall s *including start-up*;
+2. ``core``: the same episode in-process (:mod:`chugo_vehicle.eval.pipeline`), ``run_many``
+   with 1 and 2 jobs (2 spawned workers, their start-up included).
+
+Results: ``bench/results/throughput.json``. Run:
+``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--core-runs 6]``.
+The machine is shared: the load average at start and end is recorded with the figures, and
+the CPU seconds per run (every process of a run), which the load does not change much.
+"""
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import resource
+import time
+
+from chugo_vehicle.eval.episode import EpisodeSpec, run_episode, run_many
+
+REPO = Path(__file__).resolve().parent.parent
+RESULTS = REPO / 'bench' / 'results'
+
+
+def cpu_model() -> str:
+    """Return the CPU model name (and core count) of this machine."""
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                return f'{line.split(":", 1)[1].strip()} ({os.cpu_count()} cores)'
+    except OSError:
+        pass
+    return f'{platform.processor() or platform.machine()} ({os.cpu_count()} cores)'
+
+
+def specs(n: int, controller: str = 'proposed'):
+    """Return ``n`` episodes of the benchmark (seeds 0..n−1)."""
+    return [EpisodeSpec('step', controller, 'climbing', seed, height_m=0.09) for seed in range(n)]
+
+
+def time_graph(n: int) -> dict:
+    """Time ``n`` fresh-graph episodes one after the other."""
+    walls, sims, outcomes, cpus = [], [], [], []
+    for spec in specs(n):
+        start, cpu = time.monotonic(), _children_cpu_s()
+        result = run_episode(spec, 'graph')
+        walls.append(time.monotonic() - start)
+        cpus.append(_children_cpu_s() - cpu + result.extra.get('cpu_s', 0.0))
+        sims.append(result.t_end_s or 0.0)
+        outcomes.append(result.outcome)
+    return {'runs': n, 'wall_s': [round(w, 2) for w in walls], 'sim_s': sims,
+            'outcomes': outcomes, 'cpu_s_per_run': round(sum(cpus) / n, 2), 'runs_per_hour': round(3600.0 * n / sum(walls), 1),
+            'rtf_with_startup': round(sum(sims) / sum(walls), 3)}
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def time_core(n: int, jobs: int) -> dict:
+    """Time ``n`` core episodes through ``run_many`` with ``jobs`` workers."""
+    start = time.monotonic()
+    results = run_many(specs(n), 'core', jobs=jobs)
+    wall = time.monotonic() - start
+    sims = [r.t_end_s or 0.0 for r in results]
+    return {'runs': n, 'jobs': jobs, 'wall_s': round(wall, 2),
+            'per_run_wall_s': [round(r.wall_s, 2) for r in results],
+            'outcomes': [r.outcome for r in results],
+            'cpu_s_per_run': round(sum(r.extra.get('cpu_s', 0.0) for r in results) / n, 2),
+            'runs_per_hour': round(3600.0 * n / wall, 1),
+            'rtf': round(sum(sims) / wall, 3)}
+
+
+def main() -> int:
+    """Run the benchmark and write bench/results/throughput.json."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--graph-runs', type=int, default=3)
+    parser.add_argument('--core-runs', type=int, default=6)
+    args = parser.parse_args()
+    load_start = os.getloadavg()[0]
+    graph = time_graph(args.graph_runs)
+    core1 = time_core(args.core_runs, 1)
+    core2 = time_core(args.core_runs, 2)
+    out = {
+        'machine': cpu_model(),
+        'episode': 'step 0.09 m, climbing profile, proposed, lockstep, 100 Hz control',
+        'runs_per_hour_fresh_graph': graph['runs_per_hour'],
+        'runs_per_hour_core': core1['runs_per_hour'],
+        'rtf_with_startup': graph['rtf_with_startup'],
+        'rtf_core': core1['rtf'],
+        'core_jobs': [[1, core1['runs_per_hour']], [2, core2['runs_per_hour']]],
+        'core_over_graph': round(core1['runs_per_hour'] / graph['runs_per_hour'], 1),
+        # CPU seconds per run (all processes): what the runs cost whatever the load
+        'cpu_s_per_run_graph': graph['cpu_s_per_run'],
+        'cpu_s_per_run_core': core1['cpu_s_per_run'],
+        'load_average_start': round(load_start, 2),
+        'load_average_end': round(os.getloadavg()[0], 2),
+        'detail': {'graph': graph, 'core_jobs_1': core1, 'core_jobs_2': core2},
+        'command': 'nice -n 10 .venv/bin/python bench/throughput.py '
+                   f'--graph-runs {args.graph_runs} --core-runs {args.core_runs}',
+    }
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / 'throughput.json').write_text(json.dumps(out, indent=2) + '\n')
+    print(json.dumps({k: v for k, v in out.items() if k != 'detail'}, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
