@@ -55,7 +55,8 @@ def time_graph(n: int) -> dict:
         sims.append(result.t_end_s or 0.0)
         outcomes.append(result.outcome)
     return {'runs': n, 'wall_s': [round(w, 2) for w in walls], 'sim_s': sims,
-            'outcomes': outcomes, 'cpu_s_per_run': round(sum(cpus) / n, 2), 'runs_per_hour': round(3600.0 * n / sum(walls), 1),
+            'outcomes': outcomes, 'cpu_s_per_run': round(sum(cpus) / n, 2),
+            'runs_per_hour': round(3600.0 * n / sum(walls), 1),
             'rtf_with_startup': round(sum(sims) / sum(walls), 3)}
 
 
