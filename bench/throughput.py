@@ -48,10 +48,10 @@ def time_graph(n: int) -> dict:
     """Time ``n`` fresh-graph episodes one after the other."""
     walls, sims, outcomes, cpus = [], [], [], []
     for spec in specs(n):
-        start, cpu = time.monotonic(), _children_cpu_s()
-        result = run_episode(spec, 'graph')
+        start, cpu = time.monotonic(), _children_cpu_s() + time.process_time()
+        result = run_episode(spec, 'graph')      # its bag is read in this process
         walls.append(time.monotonic() - start)
-        cpus.append(_children_cpu_s() - cpu + result.extra.get('cpu_s', 0.0))
+        cpus.append(_children_cpu_s() + time.process_time() - cpu)
         sims.append(result.t_end_s or 0.0)
         outcomes.append(result.outcome)
     return {'runs': n, 'wall_s': [round(w, 2) for w in walls], 'sim_s': sims,
