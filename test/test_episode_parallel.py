@@ -47,3 +47,17 @@ def test_core_runs_in_parallel_equal_the_serial_ones():
     assert serial[0].outcome == 'success'
     with pytest.raises(ChugoError):
         run_many(specs, 'warp')
+
+
+@pytest.mark.ros
+def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkeypatch):
+    """Two concurrent `chugo run`s: their own ROS domains, the core engine's results."""
+    monkeypatch.setenv('CHUGO_DOMAIN_ID', '7')       # must not be shared by parallel graphs
+    specs = [EpisodeSpec('flat', c, 'climbing', 2) for c in ('proposed', 'fixed')]
+    graph = run_many(specs, 'graph', jobs=2)
+    core = run_many(specs, 'core', jobs=1)
+    domains = [r.extra.get('domain_id') for r in graph]
+    assert None not in domains and len(set(domains)) == 2 and 7 not in domains
+    for g, c in zip(graph, core):
+        assert g.outcome == c.outcome == 'success', (g.reason, c.reason)
+        assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance)

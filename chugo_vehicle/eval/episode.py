@@ -155,6 +155,8 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         result = EpisodeResult(spec, summary.get('outcome') or 'error',
                                summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
                                bag=str(record) if record is not None else None)
+        if summary.get('domain_id') is not None:
+            result.extra['domain_id'] = summary['domain_id']
         if summary.get('alpha_error'):
             result.extra['alpha_error'] = summary['alpha_error']
         if bag is not None and measure and result.outcome != 'error':
