@@ -36,7 +36,7 @@ def test_results_keep_the_order_of_the_specs_and_no_failure_is_lost():
 
 
 def test_core_runs_in_parallel_equal_the_serial_ones():
-    specs = [EpisodeSpec('step', 'fixed', 'climbing', seed, height_m=0.09) for seed in (0, 1)]
+    specs = [EpisodeSpec('flat', 'fixed', 'climbing', seed) for seed in (0, 1)]
     specs.append(EpisodeSpec('nowhere', 'fixed', 'climbing', 0))
     serial = run_many(specs, 'core', jobs=1)
     parallel = run_many(specs, 'core', jobs=2)
