@@ -36,7 +36,9 @@ def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller
     bag = tmp_path / 'bag'
     graph = run_episode(spec, 'graph', record=bag)
     core = run_episode(spec, 'core', keep_topics=True)
-    assert graph.outcome == core.outcome == 'success', (graph.reason, core.reason)
+    # a missed cycle is the graph leaving lockstep (a command later than 0.5 s wall)
+    late = {k: graph.extra.get(k) for k in ('missed_cycles', 'missed_cmd_vel')}
+    assert graph.outcome == core.outcome == 'success', (graph.reason, core.reason, late)
     # the graph's end time is the simulator's status (3 decimals): one control period
     assert abs(graph.t_end_s - core.t_end_s) <= 0.0101
     recorded = read_topics(bag)
@@ -47,7 +49,8 @@ def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller
         # every stamp the graph recorded, and the same values to the last bit
         assert sorted(theirs) == sorted(ours), topic
         unequal = [s for s in theirs if not np.array_equal(theirs[s], ours[s])]
-        assert not unequal, f'{topic}.{field} differs first at t = {min(unequal) / 1e9} s'
+        assert not unequal, \
+            f'{topic}.{field} differs first at t = {min(unequal) / 1e9} s (graph: {late})'
     # and so the measures, computed by the same code from the same alignment
     assert graph.slip == core.slip and graph.disturbance == core.disturbance
     vehicle = load_vehicle(config_path('vehicle.yaml'))

@@ -155,8 +155,9 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         result = EpisodeResult(spec, summary.get('outcome') or 'error',
                                summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
                                bag=str(record) if record is not None else None)
-        if summary.get('domain_id') is not None:
-            result.extra['domain_id'] = summary['domain_id']
+        for key in ('domain_id', 'missed_cycles', 'missed_cmd_vel'):
+            if summary.get(key) is not None:
+                result.extra[key] = summary[key]
         if summary.get('alpha_error'):
             result.extra['alpha_error'] = summary['alpha_error']
         if bag is not None and measure and result.outcome != 'error':
@@ -237,7 +238,8 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
              **kwargs) -> list[EpisodeResult]:
     """Run every spec on ``jobs`` workers; return the results in the order of ``specs``.
 
-    ``core``: a process pool (spawned workers; PyBullet and the estimators are per run).
+    ``core``: a pool of ``jobs`` spawned worker processes (also for 1 job, so that a run
+    that crashes its interpreter takes no other result with it).
     ``graph``: ``jobs`` concurrent ``chugo run`` processes, each reserving a ROS domain of its
     own (``CHUGO_DOMAIN_ID`` is not passed on). A run that raises, or whose worker process
     dies, is an ``error`` result with the reason; a died worker's other runs are retried
@@ -275,10 +277,6 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
                        for i, spec in enumerate(specs)}
             for future in as_completed(futures):
                 finish(futures[future], future.result())
-        return results
-    if jobs == 1 and runner is _run_one:
-        for index, spec in enumerate(specs):
-            finish(index, runner(spec, engine, kwargs))
         return results
     broken = _pool_round(specs, range(len(specs)), engine, jobs, runner, kwargs, finish)
     for index in broken:     # each alone: a run that kills its worker takes no other with it
