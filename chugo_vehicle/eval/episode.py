@@ -172,18 +172,24 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
 
 
 def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = False,
-             controller_yaml: str | Path | None = None) -> EpisodeResult:
+             controller_yaml: str | Path | None = None, timeout_s: float = 600.0,
+             record: Path | None = None) -> EpisodeResult:
     """Run ``spec`` in this process (:mod:`chugo_vehicle.eval.pipeline`); measure its streams.
 
     ``keep_topics``: also return the recorded streams in ``extra['topics']`` (for checks).
+    ``record``: the core engine writes no bag; asking for one is an error (use ``graph``).
     """
+    if record is not None:
+        raise ChugoError('the core engine records no bag: run this spec with the graph '
+                         'engine to get one')
     from chugo_vehicle.core.vehicle import load_vehicle
     from chugo_vehicle.eval.pipeline import alpha_error_summary, run_pipeline
     from chugo_vehicle.eval.series import configuration_error, run_from_topics
     from chugo_vehicle.paths import config_path
     start, cpu = time.monotonic(), time.process_time()
     try:
-        run = run_pipeline(run_argv(spec), controller_yaml=controller_yaml)
+        run = run_pipeline(run_argv(spec), controller_yaml=controller_yaml,
+                           timeout_s=timeout_s)
     except ChugoError as exc:
         return EpisodeResult(spec, 'error', str(exc), wall_s=time.monotonic() - start)
     result = EpisodeResult(spec, run.outcome, run.reason, run.t_end_s, 0.0)
