@@ -19,8 +19,9 @@ from chugo_vehicle.paths import config_path
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STREAMS = (('wheel_states', 'velocity'), ('wheel_states', 'position'),
-           ('wheel_references', 'velocity'), ('wheel_effort_commands', 'effort'),
-           ('body_configuration', 'position'), ('sim/wheel_ground_truth', 'effort'))
+           ('wheel_states', 'effort'), ('wheel_references', 'velocity'),
+           ('wheel_effort_commands', 'effort'), ('body_configuration', 'position'),
+           ('sim/body_configuration', 'position'), ('sim/wheel_ground_truth', 'effort'))
 
 
 def _by_stamp(entries, field):
