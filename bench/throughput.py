@@ -76,7 +76,9 @@ def time_core(n: int, jobs: int) -> dict:
             'outcomes': [r.outcome for r in results],
             'cpu_s_per_run': round(sum(r.extra.get('cpu_s', 0.0) for r in results) / n, 2),
             'runs_per_hour': round(3600.0 * n / wall, 1),
-            'rtf': round(sum(sims) / wall, 3)}
+            'rtf': round(sum(sims) / wall, 3),
+            # CPU the runs got per wall second: < jobs when other work holds the cores
+            'cores_used': round(sum(r.extra.get('cpu_s', 0.0) for r in results) / wall, 2)}
 
 
 def main() -> int:
@@ -97,6 +99,7 @@ def main() -> int:
         'rtf_with_startup': graph['rtf_with_startup'],
         'rtf_core': core1['rtf'],
         'core_jobs': [[1, core1['runs_per_hour']], [2, core2['runs_per_hour']]],
+        'core_jobs_cores_used': [[1, core1['cores_used']], [2, core2['cores_used']]],
         'core_over_graph': round(core1['runs_per_hour'] / graph['runs_per_hour'], 1),
         # CPU seconds per run (all processes): what the runs cost whatever the load
         'cpu_s_per_run_graph': graph['cpu_s_per_run'],
