@@ -5,6 +5,12 @@ This is the unit every table cell, ratio and step-limit point is built from
 
 - ``graph``: the full node graph through ``chugo run`` (separate processes, real DDS, lockstep),
   recorded as a bag and evaluated from the bag — what a user's run does.
+- ``core``: the same closed loop in this process (:mod:`chugo_vehicle.eval.pipeline`): the
+  nodes' ROS-free classes in the graph's lockstep order, no processes, no DDS, no bag; the
+  streams it keeps are turned into the same series by the bag reader's own alignment.
+  ``test/test_episode_engines.py`` checks that both engines record the same control streams.
+
+:func:`run_many` runs a list of episodes on ``jobs`` workers, results in the list's order.
 
 Engines return the same :class:`EpisodeResult`, so the statistics never know which ran.
 """
@@ -19,12 +25,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Callable, Sequence
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.metrics import evaluate
 
 #: The engines :func:`run_episode` knows.
-ENGINES = ('graph',)
+ENGINES = ('graph', 'core')
 #: Samples before this time are the start-up transient and not measured [s].
 T_START_S = 0.5
 
@@ -98,30 +105,45 @@ def _chugo() -> str:
     return str(Path(sys.prefix) / 'bin' / 'chugo')
 
 
+def run_argv(spec: EpisodeSpec) -> list[str]:
+    """Return the ``chugo run`` arguments (after ``run``) of ``spec``; both engines use them."""
+    argv = [spec.scenario, '--controller', spec.controller, '--seed', str(spec.seed),
+            '--profile', spec.profile]
+    if spec.height_m is not None:
+        argv += ['--height', f'{spec.height_m:.4f}']
+    if spec.mu_static is not None:
+        argv += ['--mu-static', f'{spec.mu_static:.4f}']
+    if spec.mu_kinetic is not None:
+        argv += ['--mu-kinetic', f'{spec.mu_kinetic:.4f}']
+    return argv
+
+
+def _t_s(value) -> float | None:
+    try:
+        return float(value) if value is not None else None
+    except (TypeError, ValueError):
+        return None
+
+
 def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = True,
-              timeout_s: float = 600.0) -> EpisodeResult:
-    """Run ``spec`` through the node graph (``chugo run``); measure from its bag."""
+              timeout_s: float = 600.0, env: dict | None = None) -> EpisodeResult:
+    """Run ``spec`` through the node graph (``chugo run``); measure from its bag.
+
+    ``env``: the child's environment (default: this process's).
+    """
     from chugo_vehicle.core.vehicle import load_vehicle
     from chugo_vehicle.eval.series import configuration_error, load_run
     from chugo_vehicle.paths import config_path
     with tempfile.TemporaryDirectory(prefix='chugo_episode_') as tmp:
         summary_path = Path(tmp) / 'summary.json'
         bag = record if record is not None else (Path(tmp) / 'bag' if measure else None)
-        argv = [_chugo(), 'run', spec.scenario, '--controller', spec.controller,
-                '--seed', str(spec.seed), '--profile', spec.profile,
-                '--summary-json', str(summary_path)]
-        if spec.height_m is not None:
-            argv += ['--height', f'{spec.height_m:.4f}']
-        if spec.mu_static is not None:
-            argv += ['--mu-static', f'{spec.mu_static:.4f}']
-        if spec.mu_kinetic is not None:
-            argv += ['--mu-kinetic', f'{spec.mu_kinetic:.4f}']
+        argv = [_chugo(), 'run', *run_argv(spec), '--summary-json', str(summary_path)]
         if bag is not None:
             argv += ['--record', str(bag)]
         start = time.monotonic()
         try:
             proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s,
-                                  env=dict(os.environ))
+                                  env=dict(os.environ) if env is None else env)
         except subprocess.TimeoutExpired:
             return EpisodeResult(spec, 'error', f'no end after {timeout_s:.0f} s wall',
                                  wall_s=time.monotonic() - start)
@@ -131,8 +153,11 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
             return EpisodeResult(spec, 'error', tail[0], wall_s=wall)
         result = EpisodeResult(spec, summary.get('outcome') or 'error',
-                               summary.get('reason', ''), summary.get('t_s'), wall,
+                               summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
                                bag=str(record) if record is not None else None)
+        for key in ('domain_id', 'missed_cycles', 'missed_cmd_vel'):
+            if summary.get(key) is not None:
+                result.extra[key] = summary[key]
         if summary.get('alpha_error'):
             result.extra['alpha_error'] = summary['alpha_error']
         if bag is not None and measure and result.outcome != 'error':
@@ -146,8 +171,144 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         return result
 
 
+def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = False,
+             controller_yaml: str | Path | None = None, timeout_s: float = 600.0,
+             record: Path | None = None) -> EpisodeResult:
+    """Run ``spec`` in this process (:mod:`chugo_vehicle.eval.pipeline`); measure its streams.
+
+    ``keep_topics``: also return the recorded streams in ``extra['topics']`` (for checks).
+    ``record``: the core engine writes no bag; asking for one is an error (use ``graph``).
+    """
+    if record is not None:
+        raise ChugoError('the core engine records no bag: run this spec with the graph '
+                         'engine to get one')
+    from chugo_vehicle.core.vehicle import load_vehicle
+    from chugo_vehicle.eval.pipeline import alpha_error_summary, run_pipeline
+    from chugo_vehicle.eval.series import configuration_error, run_from_topics
+    from chugo_vehicle.paths import config_path
+    start, cpu = time.monotonic(), time.process_time()
+    try:
+        run = run_pipeline(run_argv(spec), controller_yaml=controller_yaml,
+                           timeout_s=timeout_s)
+    except ChugoError as exc:
+        return EpisodeResult(spec, 'error', str(exc), wall_s=time.monotonic() - start)
+    result = EpisodeResult(spec, run.outcome, run.reason, run.t_end_s, 0.0)
+    result.extra['counters'] = run.counters
+    if measure:
+        try:
+            recorded = run_from_topics(run.topics, load_vehicle(config_path('vehicle.yaml')),
+                                       spec.label())
+            result.slip, result.disturbance, extra = measures(recorded.series)
+            result.extra.update(extra)
+            result.extra['configuration_error'] = configuration_error(recorded)
+            alpha = alpha_error_summary(recorded.configuration, recorded.configuration_true)
+            if alpha:
+                result.extra['alpha_error'] = alpha
+        except ChugoError as exc:
+            result.extra['measure_error'] = str(exc)
+    if keep_topics:
+        result.extra['topics'] = run.topics
+    result.wall_s = time.monotonic() - start
+    result.extra['cpu_s'] = time.process_time() - cpu
+    return result
+
+
 def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeResult:
     """Run one episode with ``engine`` (one of :data:`ENGINES`)."""
     if engine == 'graph':
         return run_graph(spec, **kwargs)
+    if engine == 'core':
+        return run_core(spec, **kwargs)
     raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
+
+
+def _run_one(spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
+    """Run one episode; an exception becomes an ``error`` result (never lost)."""
+    start = time.monotonic()
+    try:
+        return run_episode(spec, engine, **kwargs)
+    except Exception as exc:     # noqa: B902 - a run's failure is reported, not raised
+        return EpisodeResult(spec, 'error', f'{type(exc).__name__}: {exc}',
+                             wall_s=time.monotonic() - start)
+
+
+def _graph_env() -> dict:
+    """Return the environment of a parallel graph run: it reserves its own ROS domain."""
+    env = dict(os.environ)
+    env.pop('CHUGO_DOMAIN_ID', None)     # else every graph would share that one domain
+    return env
+
+
+def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
+             progress: Callable | None = None, runner: Callable | None = None,
+             **kwargs) -> list[EpisodeResult]:
+    """Run every spec on ``jobs`` workers; return the results in the order of ``specs``.
+
+    ``core``: a pool of ``jobs`` spawned worker processes (also for 1 job, so that a run
+    that crashes its interpreter takes no other result with it).
+    ``graph``: ``jobs`` concurrent ``chugo run`` processes, each reserving a ROS domain of its
+    own (``CHUGO_DOMAIN_ID`` is not passed on). A run that raises, or whose worker process
+    dies, is an ``error`` result with the reason; a died worker's other runs are retried
+    once, each in a worker of its own. ``progress(done, total, failures, result)`` is called
+    in this process after every run. ``runner(spec, engine, kwargs)`` replaces the runner
+    (a module-level function, for tests).
+    """
+    if engine not in ENGINES:
+        raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
+    if jobs < 1:
+        raise ChugoError(f'jobs must be >= 1, got {jobs}')
+    specs = list(specs)
+    runner = runner or _run_one
+    results: list[EpisodeResult | None] = [None] * len(specs)
+    state = {'done': 0, 'failures': 0}
+
+    def finish(index: int, result: EpisodeResult) -> None:
+        results[index] = result
+        state['done'] += 1
+        state['failures'] += result.outcome == 'error'
+        if progress is not None:
+            progress(state['done'], len(specs), state['failures'], result)
+
+    if engine == 'graph':
+        kwargs = dict(kwargs)
+        if jobs > 1:
+            kwargs.setdefault('env', _graph_env())
+        if jobs == 1:
+            for index, spec in enumerate(specs):
+                finish(index, runner(spec, engine, kwargs))
+            return results
+        from concurrent.futures import as_completed, ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(runner, spec, engine, kwargs): i
+                       for i, spec in enumerate(specs)}
+            for future in as_completed(futures):
+                finish(futures[future], future.result())
+        return results
+    broken = _pool_round(specs, range(len(specs)), engine, jobs, runner, kwargs, finish)
+    for index in broken:     # each alone: a run that kills its worker takes no other with it
+        again = _pool_round(specs, [index], engine, 1, runner, kwargs, finish)
+        if again:
+            finish(index, EpisodeResult(specs[index], 'error', 'the worker process died'))
+    return results
+
+
+def _pool_round(specs, indices, engine, jobs, runner, kwargs, finish) -> list[int]:
+    """Run ``indices`` in a spawned process pool; return those lost to a dead worker."""
+    from concurrent.futures import as_completed, ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+    import multiprocessing
+    lost = []
+    context = multiprocessing.get_context('spawn')
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {pool.submit(runner, specs[i], engine, kwargs): i for i in indices}
+        for future in as_completed(futures):
+            index = futures[future]
+            try:
+                result = future.result()
+            except BrokenProcessPool:
+                lost.append(index)
+                continue
+            except Exception as exc:     # noqa: B902 - e.g. an unpicklable result
+                result = EpisodeResult(specs[index], 'error', f'{type(exc).__name__}: {exc}')
+            finish(index, result)
+    return sorted(lost)

@@ -1,0 +1,63 @@
+"""run_many: results in the order of the specs, failures reported and never lost, progress."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.eval.episode import EpisodeResult, EpisodeSpec, run_many
+
+pytestmark = pytest.mark.slow
+
+
+def fake_runner(spec, engine, kwargs):
+    """Stand in for a run: seed 13 kills its worker, seed 7 raises, others succeed."""
+    if spec.seed == 13:
+        os._exit(3)
+    if spec.seed == 7:
+        raise RuntimeError('boom')
+    return EpisodeResult(spec, 'success', t_end_s=float(spec.seed), wall_s=0.0)
+
+
+def test_results_keep_the_order_of_the_specs_and_no_failure_is_lost():
+    specs = [EpisodeSpec('step', 'fixed', 'climbing', seed) for seed in (1, 13, 2, 7, 3, 4)]
+    seen = []
+    results = run_many(specs, 'core', jobs=2, runner=fake_runner,
+                       progress=lambda done, total, failures, r: seen.append(
+                           (done, total, failures, r.spec.seed)))
+    assert [r.spec for r in results] == specs
+    outcome = {r.spec.seed: r for r in results}
+    assert outcome[13].outcome == 'error' and 'died' in outcome[13].reason
+    assert outcome[7].outcome == 'error'
+    assert all(outcome[s].outcome == 'success' and outcome[s].t_end_s == s for s in (1, 2, 3, 4))
+    assert len(seen) == len(specs) and seen[-1][:3] == (6, 6, 2)
+    assert [d for d, *_ in seen] == list(range(1, 7))
+
+
+def test_core_runs_in_parallel_equal_the_serial_ones():
+    specs = [EpisodeSpec('flat', 'fixed', 'climbing', seed) for seed in (0, 1)]
+    specs.append(EpisodeSpec('nowhere', 'fixed', 'climbing', 0))
+    serial = run_many(specs, 'core', jobs=1)
+    parallel = run_many(specs, 'core', jobs=2)
+    assert serial[2].outcome == parallel[2].outcome == 'error'
+    assert 'nowhere' in serial[2].reason
+    for a, b in zip(serial, parallel):
+        assert (a.spec, a.outcome, a.t_end_s, a.slip) == (b.spec, b.outcome, b.t_end_s, b.slip)
+    assert serial[0].outcome == 'success'
+    with pytest.raises(ChugoError):
+        run_many(specs, 'warp')
+
+
+@pytest.mark.ros
+def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkeypatch):
+    """Two concurrent `chugo run`s: their own ROS domains, the core engine's results."""
+    monkeypatch.setenv('CHUGO_DOMAIN_ID', '7')       # must not be shared by parallel graphs
+    specs = [EpisodeSpec('flat', c, 'climbing', 2) for c in ('proposed', 'fixed')]
+    graph = run_many(specs, 'graph', jobs=2)
+    core = run_many(specs, 'core', jobs=1)
+    domains = [r.extra.get('domain_id') for r in graph]
+    assert None not in domains and len(set(domains)) == 2 and 7 not in domains
+    for g, c in zip(graph, core):
+        assert g.outcome == c.outcome == 'success', (g.reason, c.reason)
+        assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance)
