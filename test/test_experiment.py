@@ -191,18 +191,3 @@ def test_run_planned_records_the_planned_runs_through_the_graph(monkeypatch, tmp
     assert calls[1] == (curve.label(), 'core', {'measure': False})
     broken = experiment.run_planned(EpisodeSpec('flat', 'fixed', 'p', 2), 'core', plan_kwargs)
     assert broken.outcome == 'error' and broken.reason == 'ValueError: broken'
-
-
-def _echo(spec, engine, kwargs):
-    import time
-    time.sleep(0.01 * (3 - spec.seed % 3))
-    return EpisodeResult(spec, 'error' if spec.seed == 4 else 'success', wall_s=0.1)
-
-
-def test_run_many_fallback_keeps_order_and_reports_progress():
-    from chugo_vehicle.cli.experiment import _run_many
-    specs = [EpisodeSpec('flat', 'fixed', 'p', k) for k in range(6)]
-    seen = []
-    results = _run_many(specs, 'graph', 3, lambda *a: seen.append(a[:3]), _echo)
-    assert [r.spec for r in results] == specs
-    assert [s[0] for s in seen] == list(range(1, 7)) and seen[-1] == (6, 6, 1)

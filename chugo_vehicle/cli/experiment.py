@@ -15,7 +15,6 @@ the ``calibrated`` profile of config/sim.yaml.
 """
 from __future__ import annotations
 
-from concurrent.futures import as_completed, ThreadPoolExecutor
 import datetime
 import json
 import os
@@ -24,7 +23,8 @@ import time
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.eval import calibration, report
-from chugo_vehicle.eval.episode import ENGINES, EpisodeResult, EpisodeSpec, run_episode
+from chugo_vehicle.eval.episode import (ENGINES, EpisodeResult, EpisodeSpec, run_episode,
+                                        run_many)
 from chugo_vehicle.eval.results import aggregate, machine, STEP_HEIGHT_M, step_limit
 
 #: Every controller mode the experiment accepts (DESIGN.md).
@@ -157,29 +157,6 @@ def run_planned(spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
                              wall_s=time.monotonic() - start)
 
 
-def _run_many(specs, engine='graph', jobs=1, progress=None, runner=None, **kwargs):
-    """Run ``specs`` ``jobs`` at a time; results in spec order.
-
-    Stand-in, with the same call, for ``chugo_vehicle.eval.episode.run_many``:
-    ``runner(spec, engine, kwargs)`` runs one, ``progress(done, total, failures, result)``
-    is called after each (failures: runs ended in an error so far).
-    """
-    specs = list(specs)
-    results: list = [None] * len(specs)
-    failures = 0
-    pool = ThreadPoolExecutor(max_workers=max(1, jobs))
-    try:
-        futures = {pool.submit(runner, spec, engine, kwargs): i for i, spec in enumerate(specs)}
-        for done, future in enumerate(as_completed(futures), start=1):
-            result = results[futures[future]] = future.result()
-            failures += result.outcome == 'error'
-            if progress is not None:
-                progress(done, len(specs), failures, result)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)    # Ctrl-C: start no further run
-    return results
-
-
 def plan(scenarios, modes, sweep_modes, heights, *, profile: str, runs: int,
          seed: int) -> list[EpisodeSpec]:
     """Return the unique runs of an experiment, cells first.
@@ -236,9 +213,9 @@ def run(args) -> int:
     started = time.monotonic()
     print(f'chugo experiment: {len(specs)} runs, {args.jobs} at a time, engine {args.engine}, '
           f'profile {args.profile} -> {out}', flush=True)
-    results = _run_many(specs, args.engine, args.jobs, Progress(), run_planned,
-                        bags_dir=str(out / 'bags'), record=record,
-                        measure_all=args.record_all)
+    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned,
+                       bags_dir=str(out / 'bags'), record=record,
+                       measure_all=args.record_all)
     _write_runs(out, results)
     meta = {'profile': args.profile, 'runs_per_cell': args.runs, 'seed': args.seed,
             'machine': machine(), 'name': name, 'engine': args.engine, 'jobs': args.jobs,
@@ -261,7 +238,7 @@ def _calibrate(args, sel, out: Path) -> int:
     started = time.monotonic()
     print(f'chugo experiment --calibrate: {len(specs)} runs of fixed, {args.jobs} at a time',
           flush=True)
-    results = _run_many(specs, args.engine, args.jobs, Progress(), run_planned)
+    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned)
     _write_runs(out, results)
     points = []
     for mu in sel['mu_grid']:
