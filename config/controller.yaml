@@ -38,8 +38,8 @@ reference_generator:
 
 traction_controller:
   ros__parameters:
-    kp: 0.3                          # eq. (17) [N·m/(rad/s)]; as the simulator's tuned tracker
-    ki: 3.0                          # [N·m/rad]
+    kp: 0.3                          # eq. (17) [N·m/(rad/s)]; kp, ki: bench/tune_controller.py
+    ki: 30.0                         # [N·m/rad] (docs/tuning.md)
     kd: 0.0                          # on the filtered measurement [N·m·s/(rad/s)]
     derivative_filter_s: 0.02
     # torque_max_nm: tau_max of eq. (18); not set here so it defaults to (and is capped by)

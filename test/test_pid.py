@@ -108,3 +108,51 @@ def test_invalid_gains_rejected(gains):
 def test_non_finite_torque_rejected_by_saturation():
     with pytest.raises(ChugoError):
         saturation_factor([1.0, math.nan], 1.0)
+
+
+def _controller_yaml():
+    from pathlib import Path
+    import yaml
+    path = Path(__file__).resolve().parent.parent / 'config' / 'controller.yaml'
+    return yaml.safe_load(path.read_text())['traction_controller']['ros__parameters']
+
+
+def test_declared_gain_defaults_agree_with_controller_yaml(prototype):
+    """One set of gains: the declared defaults are config/controller.yaml's (the tuned ones)."""
+    from chugo_vehicle.core.params import default_pid_gains
+    gains = default_pid_gains(prototype.motor.torque_limit_nm)
+    values = _controller_yaml()
+    for name in ('kp', 'ki', 'kd', 'derivative_filter_s'):
+        assert getattr(gains, name) == pytest.approx(values[name]), name
+    assert gains.torque_max_nm == prototype.motor.torque_limit_nm
+
+
+def test_harness_and_node_path_compute_the_same_torques(prototype):
+    """The ROS-free harness composes the node's controller: same inputs give the same torques.
+
+    The traction_controller node builds ``WheelPid(n, controller_settings(yaml).gains)``; the
+    harness's ReferenceTracker must produce exactly its torques for one sequence of references
+    and measurements — including saturation (c < 1) and the anti-windup.
+    """
+    from types import SimpleNamespace
+    from chugo_vehicle.core.params import controller_settings
+    from chugo_vehicle.sim.harness import ReferenceTracker
+    limit = prototype.motor.torque_limit_nm
+    values = {**_controller_yaml(), 'torque_max_nm': limit}
+    node_pid = WheelPid(len(prototype.wheels), controller_settings(values, limit).gains)
+    sim = SimpleNamespace(vehicle=prototype, wheel_names=prototype.wheel_names,
+                          scenario=SimpleNamespace(command=(0.25, 0.0, 0.0), start_yaw_rad=0.0),
+                          control_period_s=0.01, torque_limit_nm=limit)
+    tracker = ReferenceTracker(sim)
+    rng = np.random.default_rng(7)
+    saturated = 0
+    for k in range(300):
+        scale = 200.0 if 100 <= k < 120 else 5.0            # a burst that saturates
+        ref = rng.uniform(-scale, scale, len(prototype.wheels))
+        omega = rng.uniform(-5.0, 5.0, len(prototype.wheels))
+        expected = node_pid.update(ref, omega, 0.01)
+        got = tracker.torques(ref, SimpleNamespace(wheel_velocity_radps=omega))
+        np.testing.assert_array_equal(got, expected.torque_nm)
+        assert tracker.last_c == expected.c
+        saturated += expected.c < 1.0
+    assert saturated > 0

@@ -89,7 +89,9 @@ def test_paper_friction_cannot_climb_the_step(prototype):
     with VehicleSimulator(prototype, config, load_scenario('step'), seed=0) as sim:
         trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
     assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
-    assert trace.status.progress_m < 0.0          # the rear group never reached the step
+    # Never up on the step. (Not ``progress < 0``: wedged at the face with the heading held,
+    # the vehicle may slide sideways past the step's end, which moves its x but climbs nothing.)
+    assert trace.arrays()['base_xyz_m'][:, 2].max() < 0.09 * 0.5 + 0.066
 
 
 def test_slope_at_paper_friction_with_the_rear_mass_moved_back(prototype):

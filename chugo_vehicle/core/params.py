@@ -227,7 +227,8 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
     """Return the traction_controller parameters (τmax capped by the motor's limit)."""
     return [
         ParamSpec('kp', 0.3, 'proportional gain of eq. (17) [N·m/(rad/s)]', 0.0, 100.0),
-        ParamSpec('ki', 3.0, 'integral gain of eq. (17) [N·m/rad]', 0.0, 1000.0),
+        # kp and ki: chosen by bench/tune_controller.py (docs/tuning.md).
+        ParamSpec('ki', 30.0, 'integral gain of eq. (17) [N·m/rad]', 0.0, 1000.0),
         ParamSpec('kd', 0.0, 'derivative gain of eq. (17), on the filtered measurement '
                   '[N·m·s/(rad/s)]', 0.0, 10.0),
         ParamSpec('derivative_filter_s', 0.02, 'time constant of the measurement filter '
@@ -245,6 +246,15 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
         ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '
                   'are garbage [rad/s]', 1.0, 1e4),
     ]
+
+
+def default_pid_gains(torque_limit_nm: float) -> PidGains:
+    """Return the traction_controller's declared default gains (τmax = the motor limit).
+
+    One source for the node, the ROS-free harness and the benchmarks.
+    """
+    defaults = {s.name: s.default for s in controller_specs(torque_limit_nm)}
+    return controller_settings(defaults, torque_limit_nm).gains
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,13 @@
 """A ROS-free closed loop around :class:`VehicleSimulator` for tests and benchmarks.
 
 References come from the kinematics core (eq. 15, ``Kinematics.wheel_references``) with the
-simulator's *true* configuration; each wheel runs a PI torque loop (eq. 17 without the D
-term) and all torques share one saturation factor ``c = min(τmax / |τi|)`` (eqs. 18–19), so
-the direction of travel is kept when a motor saturates. The integral is frozen while c < 1.
-A driver's heading hold (true yaw back to the start heading) is added to θ̇ for straight runs:
-a vehicle wedged against a step otherwise yaws away on the smallest asymmetry.
-This is a stand-in for the control nodes, not the project's controller.
+simulator's *true* configuration (``FIXED``: the flat Jacobian, as the node graph's fixed
+mode); the torques come from the package's own controller, :class:`WheelPid` of
+``core/pid.py`` (eq. 17 with its anti-windup, then the common saturation of eqs. 18–19), with
+the traction_controller's declared default gains unless told otherwise — so a harness run and
+a node-graph run use one controller. A driver's heading hold (true yaw back to the start
+heading, clamped to ±1 rad/s as ``chugo run``'s driver) is added to θ̇ for straight runs: a
+vehicle wedged against a step otherwise yaws away on the smallest asymmetry.
 """
 from __future__ import annotations
 
@@ -16,20 +17,28 @@ import math
 import numpy as np
 
 from chugo_vehicle.core.kinematics import FLAT, Kinematics, ReferenceModel
+from chugo_vehicle.core.params import default_pid_gains
+from chugo_vehicle.core.pid import PidGains, WheelPid
 from chugo_vehicle.sim.simulator import RunState, SimSample, VehicleSimulator
+
+#: The driver's heading-hold output limit [rad/s] (``chugo run``'s driver clamps the same).
+HEADING_RATE_LIMIT_RADPS = 1.0
 
 
 @dataclass(frozen=True)
 class TrackerGains:
-    """PI gains per wheel."""
+    """Controller gains of the harness and its driver's heading hold.
 
-    kp_nm_s_per_rad: float = 0.3
-    ki_nm_per_rad: float = 3.0
+    ``pid`` None means the traction_controller's declared defaults
+    (:func:`chugo_vehicle.core.params.default_pid_gains`) with τmax = the motor limit.
+    """
+
+    pid: PidGains | None = None
     heading_gain_per_s: float = 2.0    # driver's heading hold: θ̇ += k·(ψ_start − ψ); 0 = off
 
 
 class ReferenceTracker:
-    """Wheel references from the true configuration, PI torques with common saturation."""
+    """Wheel references from the true configuration, :class:`WheelPid` torques (eqs. 17–19)."""
 
     def __init__(self, sim: VehicleSimulator, model: ReferenceModel = ReferenceModel.PROPOSED,
                  twist=None, gains: TrackerGains = TrackerGains()):
@@ -39,29 +48,33 @@ class ReferenceTracker:
         self.gains = gains
         self.heading_rad = sim.scenario.start_yaw_rad
         self.dt = sim.control_period_s
-        self.tau_max = sim.torque_limit_nm
-        self._integral = np.zeros(len(sim.wheel_names))
+        pid_gains = gains.pid if gains.pid is not None else \
+            default_pid_gains(sim.torque_limit_nm)
+        self.pid = WheelPid(len(sim.wheel_names), pid_gains)
         self.last_reference = np.zeros(len(sim.wheel_names))
         self.last_c = 1.0
 
-    def __call__(self, sample: SimSample) -> np.ndarray:
-        """Return the torques [N·m] answering one sample."""
+    def reference(self, sample: SimSample) -> np.ndarray:
+        """Return ω_ref [rad/s] for one sample (eq. 15 plus the driver's heading hold)."""
         q = sample.truth.configuration if self.model is not ReferenceModel.FIXED else FLAT
         twist = self.twist.copy()
         if self.gains.heading_gain_per_s > 0.0 and twist[2] == 0.0:
             error = math.remainder(self.heading_rad - sample.truth.yaw_rad, 2 * math.pi)
-            twist[2] = self.gains.heading_gain_per_s * error
+            limit = HEADING_RATE_LIMIT_RADPS
+            twist[2] = max(-limit, min(limit, self.gains.heading_gain_per_s * error))
         reference, _ = self.kinematics.wheel_references(twist, q, self.model)
-        error = reference - sample.wheel_velocity_radps
-        g = self.gains
-        tau = g.kp_nm_s_per_rad * error + g.ki_nm_per_rad * (self._integral + error * self.dt)
-        peak = float(np.max(np.abs(tau)))
-        c = min(1.0, self.tau_max / peak) if peak > 0.0 else 1.0      # eqs. (18)-(19)
-        if c >= 1.0:
-            self._integral += error * self.dt
-        self.last_reference = reference
-        self.last_c = c
-        return c * tau
+        return reference
+
+    def torques(self, reference, sample: SimSample) -> np.ndarray:
+        """Return the saturated torques [N·m] of :class:`WheelPid` for ω_ref and the sample."""
+        result = self.pid.update(reference, sample.wheel_velocity_radps, self.dt)
+        self.last_reference = np.asarray(reference, dtype=float)
+        self.last_c = result.c
+        return result.torque_nm
+
+    def __call__(self, sample: SimSample) -> np.ndarray:
+        """Return the torques [N·m] answering one sample."""
+        return self.torques(self.reference(sample), sample)
 
 
 @dataclass
