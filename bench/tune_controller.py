@@ -48,7 +48,7 @@ from chugo_vehicle.core.vehicle import load_vehicle, VehicleDescription
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.sim.config import load_scenario, load_sim_config
 from chugo_vehicle.sim.harness import run_closed_loop, RunTrace, TrackerGains
-from chugo_vehicle.sim.simulator import RunState, VehicleSimulator
+from chugo_vehicle.sim.simulator import VehicleSimulator
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 T_START_S = 0.5                    # as the evaluation (eval/episode.py)
@@ -232,7 +232,7 @@ def markdown(result: dict) -> str:
     lines = [
         '# Controller tuning (fixed baseline, ROS-free harness)', '',
         f"Profile `{result['profile']}`, control period {result['control_period_s']} s, "
-        f"objective: flat + slope mean |disturbance| (eq. 21, t_start {T_START_S} s), "
+        f'objective: flat + slope mean |disturbance| (eq. 21, t_start {T_START_S} s), '
         f"constraints: both runs succeed, start-step overshoot ≤ {result['max_overshoot_pct']} %, "
         f"cruise ripple ≤ 1 %, free-wheel spectral radius ≤ {result['max_radius']}. "
         f"Wall time {result['wall_s']} s. Rerun: `nice -n 10 .venv/bin/python "
@@ -296,7 +296,7 @@ def main(argv=None) -> int:
     parser.add_argument('--max-overshoot', type=float, default=30.0, metavar='PCT',
                         help='largest wheel-speed overshoot at the start step [%%]')
     parser.add_argument('--max-radius', type=float, default=0.9,
-                        help="largest free-wheel closed-loop spectral radius (margin to 1)")
+                        help='largest free-wheel closed-loop spectral radius (margin to 1)')
     parser.add_argument('--simulate-unstable', action='store_true',
                         help='simulate candidates the stability check rejects too')
     parser.add_argument('--out', type=Path, default=RESULTS, help='results directory')
@@ -315,8 +315,8 @@ def main(argv=None) -> int:
     for kp, ki, kd in itertools.product(grid['kp'], grid['ki'], grid['kd']):
         row = evaluate_candidate(vehicle, kp, ki, kd, args, dt, inertias)
         rows.append(row)
-        print(json.dumps({k: row.get(k) for k in ('kp', 'ki', 'kd', 'qualifies', 'why',
-                                                    'objective')}), flush=True)
+        keys = ('kp', 'ki', 'kd', 'qualifies', 'why', 'objective')
+        print(json.dumps({k: row.get(k) for k in keys}), flush=True)
     before = next((r for r in rows if (r['kp'], r['ki'], r['kd']) == BEFORE), None)
     if before is None or 'flat' not in before:
         args_all = argparse.Namespace(**{**vars(args), 'simulate_unstable': True})
@@ -344,7 +344,8 @@ def main(argv=None) -> int:
     (args.out / 'tuning.md').write_text(markdown(result), encoding='utf-8')
     print(f"chosen kp {chosen['kp']} ki {chosen['ki']} kd {chosen['kd']}: flat "
           f"{chosen['flat']['disturbance_pct']} %, slope {chosen['slope']['disturbance_pct']} % "
-          f"(before {before['flat']['disturbance_pct']} %, {before['slope']['disturbance_pct']} %)")
+          f"(before {before['flat']['disturbance_pct']} %, "
+          f"{before['slope']['disturbance_pct']} %)")
     if not math.isclose(current.kp, chosen['kp']) or not math.isclose(current.ki, chosen['ki']) \
             or not math.isclose(current.kd, chosen['kd']):
         print('note: the package defaults (config/controller.yaml, core/params.py) differ: '

@@ -2,9 +2,9 @@
 
 Each run is a full ``chugo run`` (simulator + four control nodes over DDS, lockstep, climbing
 profile), recorded to a bag and analysed like ``chugo experiment`` does. Margins are those
-measured here (docs/evaluation.md): on the 45° slope proposed/fixed slip 0.84, disturbance
-0.95; on the 0.09 m step both ≈ 1.0 — the simulator shows no advantage there, so the step
-test asserts what the proposed references do while the body bends (Fig. 13) and that both
+measured here (docs/evaluation.md; gains of docs/tuning.md): on the 45° slope proposed/fixed
+slip 0.85, disturbance 0.96; on the 0.09 m step both ≈ 1.0 — the simulator shows no advantage
+there, so the step test asserts what the proposed references do while the body bends (Fig. 13) and that both
 modes cross, not a direction the runs do not show.
 """
 from pathlib import Path
@@ -37,10 +37,14 @@ def test_slope_proposed_below_fixed_on_both_ratios(tmp_path):
     assert fixed_run.outcome == 'success' and proposed_run.outcome == 'success'
     slip = proposed.slip.groups['average'] / fixed.slip.groups['average']
     disturbance = proposed.disturbance.groups['average'] / fixed.disturbance.groups['average']
-    assert slip < 0.92, f'proposed/fixed slip {slip:.3f} (measured 0.84)'
-    assert disturbance < 1.0, f'proposed/fixed disturbance {disturbance:.3f} (measured 0.95)'
-    # the front wheels, which meet the slope first, gain the most (8.1 % → 5.9 % measured)
-    assert proposed.slip.groups['front'] < 0.9 * fixed.slip.groups['front']
+    assert slip < 0.92, f'proposed/fixed slip {slip:.3f} (measured 0.85)'
+    assert disturbance < 1.0, f'proposed/fixed disturbance {disturbance:.3f} (measured 0.96)'
+    # With the tuned gains (docs/tuning.md: ki 30, the wheels track their references closely)
+    # the gain sits in the middle and rear groups, which follow the front over the edge
+    # (middle 5.1 % → 4.0 %, rear 6.6 % → 4.9 % measured); the front group is even
+    # (7.2 % both; it was 8.1 % → 5.9 % with the earlier ki 3).
+    assert proposed.slip.groups['middle'] < 0.9 * fixed.slip.groups['middle']
+    assert proposed.slip.groups['rear'] < 0.9 * fixed.slip.groups['rear']
 
 
 @pytest.mark.slow

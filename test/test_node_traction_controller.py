@@ -102,7 +102,8 @@ def test_common_saturation_keeps_direction(controller, prototype, repo_root):
     tau_max = prototype.motor.torque_limit_nm
     kp, ki = _gains(repo_root)
     ref = np.array([150.0, 0.0, -150.0, 100.0, 50.0, 25.0, -150.0])   # huge errors
-    raw = kp * ref + ki * ref * 0.01                                 # eq. (17), first period
+    # eq. (17), first period; the integral term is clamped to ±τmax (WheelPid's anti-windup)
+    raw = kp * ref + ki * np.clip(ref * 0.01, -tau_max / ki, tau_max / ki)
     assert np.max(np.abs(raw)) > tau_max
     assert _prime(controller, 19.0, np.ones(7))     # 1 s before: the PID starts afresh
     answer = _step(controller, 20.01, ref, np.zeros(7))
