@@ -4,8 +4,8 @@ Each run is a full ``chugo run`` (simulator + four control nodes over DDS, locks
 profile), recorded to a bag and analysed like ``chugo experiment`` does. Margins are those
 measured here (docs/evaluation.md; gains of docs/tuning.md): on the 45° slope proposed/fixed
 slip 0.85, disturbance 0.96; on the 0.09 m step both ≈ 1.0 — the simulator shows no advantage
-there, so the step test asserts what the proposed references do while the body bends (Fig. 13) and that both
-modes cross, not a direction the runs do not show.
+there, so the step test asserts what the proposed references do while the body bends
+(Fig. 13) and that both modes cross, not a direction the runs do not show.
 """
 from pathlib import Path
 
