@@ -22,13 +22,12 @@ from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOd
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.params import estimator_settings, estimator_specs
 from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
-#: A stamp this far ahead of the newest accepted one is garbage, not a future sample [s].
-MAX_STAMP_JUMP_S = 5.0
 #: Samples kept per input stream while waiting for the other two of the same stamp.
 BUFFER = 20
 
@@ -69,6 +68,9 @@ class BodyEstimator(Node):
         self._tilt = deque(maxlen=BUFFER)       # (t, theta_b, roll)
         self._wheels = deque(maxlen=BUFFER)     # (t, omega, header)
         self._last_t = None
+        # The one stamp policy (core/stamps.py), one guard per input stream.
+        self._stamps = {'passive_joint_states': StampGuard(), 'body_tilt': StampGuard(),
+                        'wheel_states': StampGuard()}
         self._config_pub = self.create_publisher(JointState, 'body_configuration',
                                                  CONTROL_QOS)
         self._odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
@@ -84,22 +86,27 @@ class BodyEstimator(Node):
         self.settings = settings
 
     # ---------------------------------------------------------------- inputs
-    def _check_stamp(self, t: float):
-        if not math.isfinite(t) or t < 0.0:
-            raise ChugoError('negative header stamp')
-        if self._last_t is not None and t > self._last_t + MAX_STAMP_JUMP_S:
-            raise ChugoError(f'stamp {t:.3f} s jumps ahead of {self._last_t:.3f} s')
+    def _check_stamp(self, stream: str, t: float, buffer) -> None:
+        """Apply the stamp policy to a checked sample; raise ChugoError to drop it."""
+        guard = self._stamps[stream]
+        verdict = guard.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
+            raise ChugoError(guard.reason)
+        if verdict is Verdict.RESTART:
+            buffer.clear()
+            if stream == 'wheel_states':
+                self._restart()
 
     def _on_joints(self, msg: JointState):
         self.diag.tick('passive_joint_states')
         try:
             t = stamp_to_s(msg.header.stamp)
-            self._check_stamp(t)
             pos = named_values(msg, ('joint_1', 'joint_2'), 'position')
             vel = named_values(msg, ('joint_1', 'joint_2'), 'velocity', required=False)
             limit = self.vehicle.pitch_joint
             if not limit.lower_rad - 0.2 <= pos[0] <= limit.upper_rad + 0.2:
                 raise ChugoError(f'joint_1 {pos[0]:.3f} rad outside its range')
+            self._check_stamp('passive_joint_states', t, self._joints)
         except ChugoError as exc:
             self.diag.drop('bad_passive_joint_states', str(exc))
             return
@@ -111,11 +118,11 @@ class BodyEstimator(Node):
         v = msg.vector
         try:
             t = stamp_to_s(msg.header.stamp)
-            self._check_stamp(t)
             if not all(math.isfinite(a) for a in (v.x, v.y, v.z)):
                 raise ChugoError('non-finite tilt')
             if abs(v.x) > math.pi / 2 or abs(v.y) > math.pi / 2:
                 raise ChugoError(f'tilt ({v.x:.3f}, {v.y:.3f}) rad out of range')
+            self._check_stamp('body_tilt', t, self._tilt)
         except ChugoError as exc:
             self.diag.drop('bad_body_tilt', str(exc))
             return
@@ -126,10 +133,10 @@ class BodyEstimator(Node):
         self.diag.tick('wheel_states')
         try:
             t = stamp_to_s(msg.header.stamp)
-            self._check_stamp(t)
             omega = named_values(msg, self.wheel_names, 'velocity')
             if np.max(np.abs(omega)) > self.settings.max_wheel_speed_radps:
                 raise ChugoError('wheel speed beyond max_wheel_speed_radps')
+            self._check_stamp('wheel_states', t, self._wheels)
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
@@ -142,23 +149,36 @@ class BodyEstimator(Node):
         return next((item for item in stream if abs(item[0] - t) <= tol), None)
 
     def _try_update(self):
-        """Process, oldest first, every wheel sample whose joint and tilt samples are in."""
-        for wheels in list(self._wheels):
+        """Process, oldest first, every wheel sample whose joint and tilt samples are in.
+
+        Output stamps only increase: a processed sample and every older one leave the
+        buffer (an older one still unmatched is superseded).
+        """
+        done = 0
+        for index, wheels in enumerate(list(self._wheels)):
             t = wheels[0]
-            if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
-                continue                      # done already (or superseded)
+            if self._last_t is not None and t <= self._last_t:
+                done = index + 1              # superseded
+                continue
             joints, tilt = self._match(self._joints, t), self._match(self._tilt, t)
             if joints is None or tilt is None:
                 continue
+            done = index + 1
             self._update(wheels, joints, tilt)
+        for _ in range(done):
+            self._wheels.popleft()
+
+    def _restart(self):
+        """Start over on a new timeline of wheel samples (the stamp policy's restart)."""
+        self._last_t = None
+        self.estimator.reset()
+        self.odometry.reset()
+        for f in self._rates:
+            f.reset()
+        self.diag.count('resets')
 
     def _update(self, wheels, joints, tilt):
         t, omega, header = wheels
-        if self._last_t is not None and t < self._last_t - 1.0:
-            # Time went backwards (a restarted simulation or bag): start over.
-            self.estimator.reset()
-            self.odometry.reset()
-            self.diag.count('resets')
         self._last_t = t
         theta_a, theta_b = joints[1], tilt[1]
         try:

@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.params import reference_settings, reference_specs
+from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, WARN)
@@ -74,6 +75,7 @@ class ReferenceGenerator(Node):
         self._stamped = deque(maxlen=CMD_QUEUE)
         self._last_twist = None
         self._last_t = None
+        self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._pub = self.create_publisher(JointState, 'wheel_references', CONTROL_QOS)
         if self.settings.use_stamped_cmd_vel:
             self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,
@@ -149,8 +151,6 @@ class ReferenceGenerator(Node):
         self.diag.tick(stream)
         try:
             t = stamp_to_s(msg.header.stamp)
-            if t < 0.0:
-                raise ChugoError('negative header stamp')
             values = named_values(msg, BodyConfiguration.NAMES, 'position')
             if np.max(np.abs(values)) > math.pi:
                 raise ChugoError('configuration angle beyond ±π')
@@ -158,9 +158,18 @@ class ReferenceGenerator(Node):
         except ChugoError as exc:
             self.diag.drop(f'bad_{stream}', str(exc))
             return
-        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
-            self.diag.drop('out_of_order', f'stamp {t:.4f} s not after {self._last_t:.4f} s')
+        verdict = self._stamps.check(t)
+        if verdict is Verdict.INVALID:
+            self.diag.drop(f'bad_{stream}', self._stamps.reason)
             return
+        if verdict is Verdict.DROP:
+            self.diag.drop('out_of_order', self._stamps.reason)
+            return
+        if verdict is Verdict.RESTART:
+            # A new timeline: the rate limiter starts over (as the other nodes reset).
+            self._last_t = None
+            self._last_twist = None
+            self.diag.count('resets')
         first = self._last_t is None
         dt = 0.0 if first else t - self._last_t
         self._last_t = t

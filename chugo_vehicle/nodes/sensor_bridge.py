@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
 from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, named_values, OK, on_parameter_change,
                                          stamp_to_s, WARN)
@@ -35,7 +36,7 @@ class SensorBridge(Node):
         self._make_filters()
         on_parameter_change(self, self._specs, bridge_settings, self._apply)
         self.diag = Diagnostics(self, 'analog_inputs')
-        self._last_stamp = None
+        self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._joints_pub = self.create_publisher(JointState, 'passive_joint_states',
                                                  CONTROL_QOS)
         self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', CONTROL_QOS)
@@ -64,17 +65,19 @@ class SensorBridge(Node):
         t = stamp_to_s(msg.header.stamp)
         try:
             volts = named_values(msg, CHANNELS, 'position')
-            if t < 0.0:
-                raise ChugoError('negative header stamp')
-            if self._last_stamp is not None and t < self._last_stamp:
-                raise ChugoError(f'stamp {t:.4f} s goes backwards')
             angles = {ch: self.settings.channels[ch].to_angle(float(v))
                       for ch, v in zip(CHANNELS, volts)}
+            verdict = self._stamps.check(t)
+            if verdict in (Verdict.INVALID, Verdict.DROP):
+                raise ChugoError(self._stamps.reason)
         except ChugoError as exc:
             self.diag.drop('bad_analog_inputs', str(exc))
             self.diag.set_status(WARN, f'dropping analog_inputs: {exc}')
             return
-        self._last_stamp = t
+        if verdict is Verdict.RESTART:
+            for f in self._filters.values():
+                f.reset()
+            self.diag.count('resets')
         out = {OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
         joints = self._joints_msg
         joints.header.stamp = msg.header.stamp

@@ -15,7 +15,6 @@ zero-torque command stamped with the node clock. Both are counted on ``diagnosti
 from __future__ import annotations
 
 from collections import deque
-import math
 import time
 
 import numpy as np
@@ -25,14 +24,12 @@ from sensor_msgs.msg import JointState
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
                                          float_array, load_vehicle_param, named_values, OK,
                                          on_parameter_change, stamp_to_s, steady_clock,
                                          WARN)
 from chugo_vehicle.nodes._main import run_node
-
-#: A stamp this far beyond the newest accepted one is garbage [s].
-MAX_STAMP_JUMP_S = 5.0
 
 
 class TractionController(Node):
@@ -59,6 +56,8 @@ class TractionController(Node):
         self._pending = None               # (t, ω, header, deadline [monotonic s])
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
+        self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
+        self._ref_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
                                  CONTROL_QOS)
@@ -81,12 +80,8 @@ class TractionController(Node):
                                  'torque_max_nm': g.torque_max_nm})
 
     # ---------------------------------------------------------------- inputs
-    def _check(self, msg: JointState, field: str, last_t):
+    def _check(self, msg: JointState, field: str):
         t = stamp_to_s(msg.header.stamp)
-        if not math.isfinite(t) or t < 0.0:
-            raise ChugoError('negative header stamp')
-        if last_t is not None and t > last_t + MAX_STAMP_JUMP_S:
-            raise ChugoError(f'stamp {t:.3f} s jumps ahead of {last_t:.3f} s')
         values = named_values(msg, self.wheel_names, field)
         if np.max(np.abs(values)) > self.settings.max_wheel_speed_radps:
             raise ChugoError(f'{field} beyond max_wheel_speed_radps')
@@ -94,19 +89,21 @@ class TractionController(Node):
 
     def _on_reference(self, msg: JointState):
         self.diag.tick('wheel_references')
-        last = self._refs[-1][0] if self._refs else None
         try:
-            t, omega_ref = self._check(msg, 'velocity', last)
+            t, omega_ref = self._check(msg, 'velocity')
         except ChugoError as exc:
             self.diag.drop('bad_wheel_references', str(exc))
             return
-        if last is not None and t <= last:
-            if t < last - 1.0:
-                self._refs.clear()         # time restarted
-            else:
-                self.diag.drop('out_of_order_references', f'stamp {t:.4f} s not after '
-                               f'{last:.4f} s')
-                return
+        verdict = self._ref_stamps.check(t)
+        if verdict is Verdict.INVALID:
+            self.diag.drop('bad_wheel_references', self._ref_stamps.reason)
+            return
+        if verdict is Verdict.DROP:
+            self.diag.drop('out_of_order_references', self._ref_stamps.reason)
+            return
+        if verdict is Verdict.RESTART:
+            self._refs.clear()             # a new timeline of references
+            self.diag.count('reference_restarts')
         self._refs.append((t, omega_ref))
         if self._pending is not None and self._reference_ready(self._pending[0]):
             self._answer(*self._pending[:3])
@@ -114,17 +111,19 @@ class TractionController(Node):
     def _on_wheels(self, msg: JointState):
         self.diag.tick('wheel_states')
         try:
-            t, omega = self._check(msg, 'velocity', self._prev_sample_t)
+            t, omega = self._check(msg, 'velocity')
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
-        if self._prev_sample_t is not None and t <= self._prev_sample_t:
-            if t < self._prev_sample_t - 1.0:
-                self._restart()
-            else:
-                self.diag.drop('out_of_order_wheel_states', f'stamp {t:.4f} s not after '
-                               f'{self._prev_sample_t:.4f} s')
-                return
+        verdict = self._wheel_stamps.check(t)
+        if verdict is Verdict.INVALID:
+            self.diag.drop('bad_wheel_states', self._wheel_stamps.reason)
+            return
+        if verdict is Verdict.DROP:
+            self.diag.drop('out_of_order_wheel_states', self._wheel_stamps.reason)
+            return
+        if verdict is Verdict.RESTART:
+            self._restart()
         self._last_arrival = time.monotonic()
         self._zeroed = False
         if self._pending is not None:      # a newer sample supersedes the wait
@@ -141,8 +140,9 @@ class TractionController(Node):
             self._wait_timer.reset()
 
     def _restart(self):
-        """Time went backwards (a restarted simulation or bag): forget everything."""
+        """Start over on a new timeline of wheel samples (the stamp policy's restart)."""
         self._refs.clear()
+        self._ref_stamps.reset()
         self._prev_sample_t = None
         self._last_answer_t = None
         self._pending = None
