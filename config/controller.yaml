@@ -50,3 +50,4 @@ traction_controller:
                                      # lockstep stays deterministic; chugo run --realtime sets 0.02
     control_period_s: 0.01
     max_wheel_speed_radps: 200.0
+    stop_decel_radps2: 15.0          # stale references, fresh wheels: ramp to rest (~1 m/s^2)

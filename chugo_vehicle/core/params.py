@@ -244,6 +244,8 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
         ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),
         ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '
                   'are garbage [rad/s]', 1.0, 1e4),
+        ParamSpec('stop_decel_radps2', 15.0, 'with stale references and fresh wheel_states '
+                  'the reference ramps to 0 at this wheel deceleration [rad/s^2]', 0.1, 1e4),
     ]
 
 
@@ -257,6 +259,7 @@ class ControllerSettings:
     reference_wait_s: float
     control_period_s: float
     max_wheel_speed_radps: float
+    stop_decel_radps2: float = 15.0
 
 
 def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
@@ -274,4 +277,5 @@ def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
         sensor_timeout_s=_num(values, 'sensor_timeout_s', positive=True),
         reference_wait_s=_num(values, 'reference_wait_s', low=0.0),
         control_period_s=_num(values, 'control_period_s', positive=True),
-        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True))
+        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True),
+        stop_decel_radps2=_num(values, 'stop_decel_radps2', positive=True))

@@ -8,9 +8,13 @@ has not arrived yet, the answer waits for it at most ``reference_wait_s`` (wall 
 keeps lockstep runs deterministic without stalling on a lost message. Torques: eq. (17) per
 wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pid`).
 
-Safety: no reference, or one older than ``reference_timeout_s`` against the sample → zero
-torque (integrators reset); no ``wheel_states`` for ``sensor_timeout_s`` of wall time → one
-zero-torque command stamped with the node clock. Both are counted on ``diagnostics``.
+Safety: no reference, or one older than ``reference_timeout_s`` against the sample, while
+wheel samples keep coming → the wheels are brought to rest: the last reference is scaled
+down (one factor for all wheels, so the direction of travel is kept) at
+``stop_decel_radps2`` and the PID tracks it, then holds 0 (zero torque if no reference was
+ever used since the start or a restart). No ``wheel_states`` for ``sensor_timeout_s`` of
+wall time → one zero-torque command stamped with the node clock. Both are counted on
+``diagnostics``.
 """
 from __future__ import annotations
 
@@ -57,6 +61,8 @@ class TractionController(Node):
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
         self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
+        self._last_ref = None              # ω_ref (n,) of the last fresh reference used
+        self._brake_ref = None             # ramp-to-rest reference while refs are stale
         self._ref_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
@@ -143,6 +149,8 @@ class TractionController(Node):
         """Start over on a new timeline of wheel samples (the stamp policy's restart)."""
         self._refs.clear()
         self._ref_stamps.reset()
+        self._last_ref = None
+        self._brake_ref = None
         self._prev_sample_t = None
         self._last_answer_t = None
         self._pending = None
@@ -189,30 +197,41 @@ class TractionController(Node):
                 ref = (rt, values)
                 break
         n = len(self.wheel_names)
-        if ref is None or t - ref[0] > s.reference_timeout_s:
+        stale = ref is None or t - ref[0] > s.reference_timeout_s
+        if stale:
+            self.diag.count('reference_timeouts')
+        if stale and self._last_ref is None:
             torque = np.zeros(n)
             c = 1.0
             self.pid.reset()
             self._last_answer_t = None
-            self.diag.count('reference_timeouts')
             self.diag.set_status(WARN, 'no fresh wheel_references: zero torque')
         else:
             dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
             if not 0.0 < dt <= 10.0 * s.control_period_s:
                 self.pid.reset()
                 dt = s.control_period_s
+            if stale:
+                target = self._braking_reference(dt)
+            else:
+                target = self._last_ref = ref[1]
+                self._brake_ref = None
             try:
-                result = self.pid.update(ref[1], omega, dt)
+                result = self.pid.update(target, omega, dt)
                 torque, c = result.torque_nm, result.c
             except ChugoError as exc:            # defensive: inputs were checked already
                 self.diag.drop('pid_rejected', str(exc))
                 torque, c = np.zeros(n), 1.0
                 self.pid.reset()
             self._last_answer_t = t
-            self._last_age = t - ref[0]
-            if c >= 1.0:
+            if stale:
+                self.diag.set_status(WARN, 'no fresh wheel_references: bringing the wheels '
+                                     'to rest')
+            elif c >= 1.0:
+                self._last_age = t - ref[0]
                 self.diag.set_status(OK, 'ok')
             else:
+                self._last_age = t - ref[0]
                 self.diag.set_status(OK, 'saturated')      # c is added in the report
         self._last_c = c
         if c < 1.0:
@@ -223,6 +242,15 @@ class TractionController(Node):
         msg.effort = float_array(torque)
         self._pub.publish(msg)
         self.diag.count('published')
+
+    def _braking_reference(self, dt: float) -> np.ndarray:
+        """Return the ramp-to-rest reference one step of ``dt`` [s] further down."""
+        ref = self._last_ref if self._brake_ref is None else self._brake_ref
+        peak = float(np.max(np.abs(ref)))
+        if peak > 0.0:
+            ref = ref * (max(peak - self.settings.stop_decel_radps2 * dt, 0.0) / peak)
+        self._brake_ref = ref
+        return ref
 
     def _refresh_values(self):
         """Format the last answer's c and reference age for the diagnostics report."""
