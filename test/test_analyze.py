@@ -84,8 +84,8 @@ def test_chugo_analyze_markdown_and_json(tmp_path):
 
 
 @pytest.mark.parametrize('content, message', [
-    (None, 'no such file'),
-    (b'not an mcap at all', 'not a readable MCAP'),
+    (None, 'no such bag'),
+    (b'not an mcap at all', 'not an MCAP file'),
 ])
 def test_bad_bags_one_line_error(tmp_path, content, message):
     """A missing or foreign file gives one error line and exit 1, no traceback."""

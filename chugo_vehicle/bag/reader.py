@@ -2,12 +2,17 @@
 
 A cleanly closed file is read through its summary (log-time order). A file without summary
 (recorder killed) or with a damaged record is scanned from the start and read up to the
-damage; :attr:`BagReader.problems` then says what happened.
+damage; :attr:`BagReader.problems` then says what happened. Every read checks the CRCs, and
+no record length read from the file can make a read larger than the file itself.
+:func:`open_verified` is the strict path for consumers that must not see damaged data
+(``chugo analyze``): one ChugoError line, pointing at ``chugo bag reindex`` where it helps.
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 import io
+import os
 from pathlib import Path
 import struct
 
@@ -21,9 +26,31 @@ from chugo_vehicle.bag.qos import profiles_from_yaml
 from chugo_vehicle.core.errors import ChugoError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
-# What a damaged file can raise while it is parsed or decompressed.
+# What a damaged file can raise while it is parsed or decompressed. MemoryError is not
+# damage: reads are bounded by the file size (_BoundedReader), so it means memory ran out.
 _DAMAGE = (McapError, ValueError, struct.error, EOFError, OSError, KeyError, IndexError,
-           UnicodeDecodeError, MemoryError, RuntimeError)
+           UnicodeDecodeError, OverflowError, RuntimeError)
+
+
+class _BoundedReader(io.BufferedReader):
+    """A buffered file whose reads never ask for more than the bytes left in the file.
+
+    A damaged length field then gives a short read (an MCAP error), not a huge allocation.
+    """
+
+    def __init__(self, raw):
+        super().__init__(raw)
+        self._size = os.fstat(raw.fileno()).st_size
+
+    def read(self, size=-1):
+        """Read at most ``size`` bytes, and never beyond the end of the file."""
+        if size is not None and size >= 0:
+            size = min(size, max(self._size - self.tell(), 0))
+        return super().read(size)
+
+
+def _open_bounded(path: Path) -> _BoundedReader:
+    return _BoundedReader(io.FileIO(path, 'rb'))
 
 
 @dataclass(frozen=True)
@@ -121,6 +148,8 @@ class BagReader:
     """Read the topics and messages of a bag directory or a single ``.mcap`` file."""
 
     def __init__(self, path):
+        self.closed = False
+        self._streams: set = set()              # files held open by running reads
         self.path = Path(path)
         self.directory, self.files, self.metadata, self.problems = _resolve(self.path)
         for file in self.files:
@@ -133,11 +162,36 @@ class BagReader:
         self.readable_count: int | None = None  # set by verify()
 
     def __enter__(self) -> 'BagReader':
-        """Return the reader."""
+        """Open the reader (reads are refused once it is closed)."""
+        self.closed = False
         return self
 
     def __exit__(self, *exc_info) -> None:
-        """Nothing to release (files are opened per read)."""
+        """Close the reader."""
+        self.close()
+
+    @contextlib.contextmanager
+    def _open(self, path: Path):
+        """Open one file for a read, held until the read ends or the reader closes."""
+        if self.closed:
+            raise ChugoError(f'{self.path}: the bag reader is closed')
+        try:
+            stream = _open_bounded(path)
+        except OSError as exc:
+            raise ChugoError(f'cannot read {path}: {exc.strerror or exc}') from None
+        self._streams.add(stream)
+        try:
+            yield stream
+        finally:
+            self._streams.discard(stream)
+            stream.close()
+
+    def close(self) -> None:
+        """Close the reader: release the files of running reads, refuse new ones."""
+        self.closed = True
+        for stream in list(self._streams):
+            stream.close()
+        self._streams.clear()
 
     @property
     def closed_cleanly(self) -> bool:
@@ -183,7 +237,7 @@ class BagReader:
     def _summarize(self, path: Path) -> FileSummary:
         summary = FileSummary(path=path, size=path.stat().st_size)
         try:
-            with open(path, 'rb') as stream:
+            with self._open(path) as stream:
                 reader = SeekingReader(stream, validate_crcs=True)
                 summary.profile = reader.get_header().profile
                 mcap_summary = reader.get_summary()
@@ -235,9 +289,8 @@ class BagReader:
         channels: dict[int, Channel] = {}
         counts = {} if count_only else None
         try:
-            with open(summary.path, 'rb') as raw:
-                reader = StreamReader(io.BufferedReader(raw), emit_chunks=True,
-                                      validate_crcs=True)
+            with self._open(summary.path) as stream:
+                reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
                 for record in reader.records:
                     if isinstance(record, Chunk):
                         if count_only:
@@ -274,6 +327,8 @@ class BagReader:
                                 yield BagMessage(channel.topic, schema.name if schema else '',
                                                  item.data, item.log_time, item.publish_time)
         except _DAMAGE as exc:
+            if self.closed:
+                return                    # closed while reading: not damage
             if count_only:
                 summary.problem = (f'{summary.path.name} is truncated or damaged '
                                    f'({_describe(exc)}); readable up to the damage: '
@@ -314,13 +369,15 @@ class BagReader:
     def _indexed_messages(self, summary: FileSummary, wanted):
         types = {name: t.type_name for name, t in summary.topics.items()}
         try:
-            with open(summary.path, 'rb') as stream:
+            with self._open(summary.path) as stream:
                 reader = SeekingReader(stream, validate_crcs=True)
                 for _, channel, message in reader.iter_messages(
                         topics=None if wanted is None else sorted(wanted)):
                     yield BagMessage(channel.topic, types.get(channel.topic, ''), message.data,
                                      message.log_time, message.publish_time)
         except _DAMAGE as exc:
+            if self.closed:
+                return                    # closed while reading: not damage
             if summary.problem is None:
                 summary.problem = (f'{summary.path.name} is damaged ({_describe(exc)}): '
                                    'stopped reading there')
@@ -330,3 +387,21 @@ class BagReader:
 def open_bag(path) -> BagReader:
     """Open a bag directory or ``.mcap`` file for reading (raises ChugoError on bad input)."""
     return BagReader(path)
+
+
+def open_verified(path) -> BagReader:
+    """Open a bag and read all of it once, checking CRCs and structure.
+
+    :raises ChugoError: (one line) if a file is damaged, truncated or was not closed cleanly.
+    """
+    reader = open_bag(path)
+    reader.verify()
+    if reader.closed_cleanly and not reader.problems:
+        return reader
+    damage = [s.problem for s in reader.file_summaries
+              if s.problem and 'no summary' not in s.problem]
+    if damage:
+        raise ChugoError(f'{path}: damaged bag, refusing to read it: {damage[0]} '
+                         f'(`chugo bag reindex {path}` keeps the readable part)')
+    raise ChugoError(f'{path}: the recording was not closed cleanly; run '
+                     f'`chugo bag reindex {path}` first')

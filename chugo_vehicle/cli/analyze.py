@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from chugo_vehicle.bag.reader import open_verified
 from chugo_vehicle.core.metrics import evaluate
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.eval.series import configuration_error, load_run
@@ -30,6 +31,7 @@ def run(args) -> int:
     vehicle = load_vehicle(args.vehicle or config_path('vehicle.yaml'))
     figures = {}
     for bag in args.bag:
+        open_verified(bag).close()  # damaged or unclosed: one line, exit 1 (not wrong numbers)
         recorded = load_run(bag, vehicle)
         evaluation = evaluate(recorded.series, min_speed_rad_s=args.min_speed,
                               t_start=args.t_start)

@@ -64,7 +64,8 @@ def read_topics(path: str | Path, topics: Iterable[str] = TOPICS) -> dict:
     mcap_path = find_mcap(path)
     try:
         with open(mcap_path, 'rb') as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            reader = make_reader(stream, validate_crcs=True,
+                                 decoder_factories=[DecoderFactory()])
             try:
                 # decode only the wanted topics (bags name them with or without the '/')
                 names = sorted(wanted | {'/' + t for t in wanted})
