@@ -23,7 +23,7 @@ import time
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes._main import StopRequest
+from chugo_vehicle.nodes._main import PARENT_PID_ENV, StopRequest
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
@@ -100,6 +100,38 @@ def _validate(args, scenarios) -> None:
         raise ChugoError('--timeout must be > 0')
     if not 0.0 <= args.heading_gain <= 50.0:
         raise ChugoError(f'--heading-gain must be in [0, 50] 1/s, got {args.heading_gain}')
+    if args.profile is not None and args.profile not in _profiles():
+        raise ChugoError(f'unknown --profile {args.profile!r} (config/sim.yaml has: '
+                         f'{", ".join(sorted(_profiles()))})')
+    if args.record:
+        _check_record_dir(Path(args.record))
+
+
+def _profiles() -> tuple:
+    """Return the physics profile names of config/sim.yaml (without loading PyBullet)."""
+    path = config_path('sim.yaml')
+    try:
+        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+        return tuple(document['vehicle_sim']['ros__parameters']['simulator']['profiles'])
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        raise ChugoError(f'cannot read the profiles in {path}: {exc}') from None
+
+
+def _check_record_dir(path: Path) -> None:
+    """Refuse a --record target the recorder could not create, before any process starts."""
+    if path.exists():
+        if not path.is_dir():
+            raise ChugoError(f'--record {path}: exists and is not a directory')
+        if any(path.iterdir()):
+            raise ChugoError(f'--record {path}: directory exists and is not empty')
+    try:  # created here, empty, as the recorder accepts it
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / '.chugo-write-check'
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise ChugoError(f'--record {path}: cannot create or write it: '
+                         f'{exc.strerror or exc}') from None
 
 
 def _scenarios() -> dict:
@@ -144,7 +176,9 @@ class Graph:
         # A file, not a pipe: a chatty node must never block on a full pipe.
         log = None if self.verbose else tempfile.TemporaryFile(mode='w+')
         self._logs[name] = log
-        self.procs[name] = subprocess.Popen([exe, *argv], env=self.env, stdout=log,
+        # PARENT_PID_ENV: the child dies with this process (nodes/_main.py, PR_SET_PDEATHSIG)
+        env = dict(self.env, **{PARENT_PID_ENV: str(os.getpid())})
+        self.procs[name] = subprocess.Popen([exe, *argv], env=env, stdout=log,
                                             stderr=subprocess.STDOUT if log else None,
                                             stdin=subprocess.DEVNULL, text=True,
                                             start_new_session=True)

@@ -8,12 +8,18 @@ one. See ``docs/performance.md``.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
+import tempfile
 import threading
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.ros_env import apply_ros_environment
+
+#: Set by a supervisor (``chugo run``) to its pid: the node then stops when that process
+#: dies, however it dies (SIGTERM from the kernel via PR_SET_PDEATHSIG, a clean stop).
+PARENT_PID_ENV = 'CHUGO_PARENT_PID'
 
 #: The nodes (by node name) whose executor ``CHUGO_EXECUTOR`` chooses (default: events).
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
@@ -32,15 +38,27 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     :param node_factory: callable returning the node (called after ``rclpy.init``).
     :param executor_factory: optional callable returning an executor; default from
         ``CHUGO_EXECUTOR`` (:func:`default_executor`).
-    :returns: the process exit code (0 on a clean stop, 1 on a configuration error).
+    :returns: the process exit code (0 on a clean stop, 1 on a configuration error: a bad
+        command line, parameter file or parameter value gives one line on stderr, never a
+        traceback).
     """
+    if not die_with_parent():
+        print('error: the supervising process is gone', file=sys.stderr)
+        return 1
     apply_ros_environment()
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.exceptions import NameValidationException, ParameterException
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
     stop = StopRequest()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        with _stderr_kept_on_success():  # rcl logs its own lines before raising
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        print(f'error: {_one_line(exc)}', file=sys.stderr)
+        return 1
     stop.install()
     node = None
     code = 0
@@ -58,8 +76,8 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ChugoError as exc:
-        print(f'error: {exc}', file=sys.stderr)
+    except (ChugoError, ParameterException, NameValidationException, RCLError) as exc:
+        print(f'error: {_one_line(exc)}', file=sys.stderr)
         code = 1
     finally:
         try:
@@ -69,6 +87,50 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
             rclpy.try_shutdown()
             stop.restore()
     return code
+
+
+def die_with_parent() -> bool:
+    """Ask the kernel for SIGTERM when the process named by ``PARENT_PID_ENV`` dies.
+
+    :returns: False if that process is already gone (this one is then an orphan).
+    """
+    text = os.environ.get(PARENT_PID_ENV, '')
+    if not text.isdigit():
+        return True
+    if sys.platform.startswith('linux'):
+        import ctypes
+        pr_set_pdeathsig = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    # After prctl: a parent that died before it is seen here, not missed.
+    return os.getppid() == int(text)
+
+
+class _stderr_kept_on_success:
+    """Hold what C code writes to fd 2 in a block; pass it on only if the block succeeds."""
+
+    def __enter__(self):
+        sys.stderr.flush()
+        self._saved = os.dup(2)
+        self._tmp = tempfile.TemporaryFile()
+        os.dup2(self._tmp.fileno(), 2)
+        return self
+
+    def __exit__(self, exc_type, *rest) -> None:
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        with self._tmp:
+            self._tmp.seek(0)
+            held = self._tmp.read()
+        if exc_type is None and held:
+            sys.stderr.buffer.write(held)
+            sys.stderr.flush()
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return an error as one line, without rcl's source locations (', at file.c:123')."""
+    text = ' '.join(str(exc).split())
+    return re.sub(r',? at /\S+\.c(pp)?:\d+', '', text).strip() or type(exc).__name__
 
 
 class StopRequest:
