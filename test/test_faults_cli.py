@@ -1,10 +1,8 @@
-"""Fault injection, command lines: a bad argument or parameter file is one line, never a traceback."""
+"""Fault injection, command lines: a bad argument or parameter file is one line, no traceback."""
 from __future__ import annotations
 
 import os
-from pathlib import Path
 import subprocess
-import sys
 
 import pytest
 
