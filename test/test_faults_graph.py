@@ -41,6 +41,7 @@ def _stamp_s(msg) -> float:
 def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, repo_root,
                                                    tmp_path):
     from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
     params = str(repo_root / 'config' / 'controller.yaml')
@@ -54,6 +55,7 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
     cmd = probe.publisher(Twist, 'cmd_vel')
     torques = probe.collect(JointState, 'wheel_effort_commands')
     wheels = probe.collect(JointState, 'wheel_states')
+    odom = probe.collect(Odometry, 'sim/odom')
     twist = Twist()
     twist.linear.x = 0.1
     try:
@@ -78,12 +80,20 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
             return False
 
         assert driving(0.0, timeout=60.0), 'the graph never drove'
+        assert driving(0.0) and odom, 'no sim/odom'
         for name in CONTROL:
             procs[name].proc.send_signal(signal.SIGKILL)
             procs[name].proc.wait(timeout=10)
-            for _ in range(10):                   # 0.5 s without the node
-                cmd.publish(twist)
+            x0 = odom[-1].pose.pose.position.x
+            for _ in range(10 if name != 'reference_generator' else 80):
+                cmd.publish(twist)                # 0.5 s without the node (generator: 4 s)
                 probe.spin(0.05)
+            if name == 'reference_generator':
+                # Stale references, fresh wheel feedback: the wheels are braked to rest.
+                moved = odom[-1].pose.pose.position.x - x0
+                print(f'without references the vehicle moved {moved:.3f} m, '
+                      f'speed {odom[-1].twist.twist.linear.x:.3f} m/s at the end')
+                assert moved < 0.1 and abs(odom[-1].twist.twist.linear.x) < 0.02
             killed_at = _stamp_s(wheels[-1])
             procs[name] = node_process(name, *node_args[name])
             started = time.monotonic()
