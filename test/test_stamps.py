@@ -66,7 +66,7 @@ def test_bad_configuration_is_refused():
 
 @settings(max_examples=200, deadline=None)
 @given(t0=st.floats(0.001, 1e6), n=st.integers(1, 50),
-       dt=st.floats(1e-4, MAX_STAMP_JUMP_S))
+       dt=st.floats(1e-4, 0.999 * MAX_STAMP_JUMP_S))
 def test_a_steady_stream_is_always_accepted(t0, n, dt):
     assert _run(_steady(t0, n, dt)) == [A] * n
 

@@ -15,6 +15,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import ParamSpec
+from chugo_vehicle.core.stamps import stamp_seconds
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.paths import config_path
 
@@ -31,8 +32,8 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 
 
 def stamp_to_s(stamp) -> float:
-    """Return a builtin_interfaces/Time as float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    """Return a builtin_interfaces/Time as float seconds (the stamp policy's conversion)."""
+    return stamp_seconds(stamp.sec, stamp.nanosec)
 
 
 def steady_clock() -> Clock:

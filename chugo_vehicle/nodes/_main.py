@@ -110,21 +110,27 @@ class _stderr_kept_on_success:
     """Hold what C code writes to fd 2 in a block; pass it on only if the block succeeds."""
 
     def __enter__(self):
-        sys.stderr.flush()
-        self._saved = os.dup(2)
+        self._saved = None
+        try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):
+            return self                    # no usable fd 2: nothing to hold
+        self._saved = saved
         self._tmp = tempfile.TemporaryFile()
         os.dup2(self._tmp.fileno(), 2)
         return self
 
     def __exit__(self, exc_type, *rest) -> None:
+        if self._saved is None:
+            return
         os.dup2(self._saved, 2)
         os.close(self._saved)
         with self._tmp:
             self._tmp.seek(0)
             held = self._tmp.read()
         if exc_type is None and held:
-            sys.stderr.buffer.write(held)
-            sys.stderr.flush()
+            os.write(2, held)
 
 
 def _one_line(exc: BaseException) -> str:
