@@ -29,6 +29,10 @@ from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 
 #: Default smallest |cos| allowed in a group-ratio denominator (ratio bound 1/0.2 = 5).
 DEFAULT_MIN_COS = 0.2
+#: Default limit on |α| used for the proposed/traction references [rad] (60°); π/2 = off.
+#: At a face (α → 90°) the rigid-chain ratios stop the groups behind it exactly when the
+#: face's friction needs them to push (docs/kinematics.md, "Faces and edges").
+DEFAULT_ALPHA_MAX_RAD = math.pi / 3
 
 
 class ReferenceModel(enum.Enum):
@@ -37,6 +41,7 @@ class ReferenceModel(enum.Enum):
     PROPOSED = 'proposed'   # the estimated configuration
     FIXED = 'fixed'         # the flat model whatever the body does (the paper's baseline)
     ORACLE = 'oracle'       # the simulator's ground truth (evaluation only)
+    TRACTION = 'traction'   # proposed references + load-aware torque allocation (ours)
 
     @classmethod
     def parse(cls, text: str) -> 'ReferenceModel':
@@ -80,6 +85,20 @@ class BodyConfiguration:
 
 FLAT = BodyConfiguration()
 
+#: The controller modes by name: the one list every CLI, node and report takes them from.
+MODEL_NAMES = tuple(m.value for m in ReferenceModel)
+#: The modes whose references come from the estimated configuration (clipped at α_max).
+ESTIMATED_MODELS = (ReferenceModel.PROPOSED, ReferenceModel.TRACTION)
+
+
+def limit_alpha(q: BodyConfiguration, alpha_max_rad: float) -> BodyConfiguration:
+    """Return q with every contact angle clipped to ±alpha_max_rad (θa, θb unchanged)."""
+    if alpha_max_rad >= math.pi / 2:
+        return q
+    a = alpha_max_rad
+    return BodyConfiguration(q.theta_a, q.theta_b, min(a, max(-a, q.alpha_rear)),
+                             min(a, max(-a, q.alpha_middle)), min(a, max(-a, q.alpha_front)))
+
 
 @dataclass(frozen=True)
 class InverseResult:
@@ -103,13 +122,19 @@ class Kinematics:
     :param vehicle: the validated description.
     :param min_cos: smallest |cos| accepted in a ratio denominator; below it the
         denominator is clamped (bounded references) and the result is flagged.
+    :param alpha_max_rad: the proposed and traction models clip every contact angle to
+        ±alpha_max_rad before K(q) (π/2 = the paper's unclipped K(q)); oracle never clips.
     """
 
-    def __init__(self, vehicle: VehicleDescription, min_cos: float = DEFAULT_MIN_COS):
+    def __init__(self, vehicle: VehicleDescription, min_cos: float = DEFAULT_MIN_COS,
+                 alpha_max_rad: float = DEFAULT_ALPHA_MAX_RAD):
         if not 0.0 < min_cos < 1.0:
             raise ChugoError(f'min_cos must be in (0, 1), got {min_cos}')
+        if not 0.0 < alpha_max_rad <= math.pi / 2:
+            raise ChugoError(f'alpha_max_rad must be in (0, pi/2], got {alpha_max_rad}')
         self.vehicle = vehicle
         self.min_cos = float(min_cos)
+        self.alpha_max_rad = float(alpha_max_rad)
         self.wheel_names = vehicle.wheel_names
         r = vehicle.wheel_radius_m
         self._n = len(vehicle.wheels)
@@ -340,17 +365,27 @@ class Kinematics:
         return self._flat
 
     def inverse_for(self, q: BodyConfiguration, model: ReferenceModel) -> InverseResult:
-        """Return K for a reference model: the flat K for FIXED, K(q) otherwise."""
+        """Return K for a reference model: the flat K for FIXED, K(q) otherwise.
+
+        This is the kinematics (odometry uses it); the α limit of the references is applied
+        by :meth:`wheel_references` only.
+        """
         if model is ReferenceModel.FIXED:
             return self._flat
         return self.inverse(q)
 
     def wheel_references(self, twist: Sequence[float], q: BodyConfiguration = FLAT,
                          model: ReferenceModel = ReferenceModel.PROPOSED):
-        """Return (ω_ref (n,) [rad/s], InverseResult) for a body twist [ẋ, ẏ, θ̇] (eq. 15)."""
+        """Return (ω_ref (n,) [rad/s], InverseResult) for a body twist [ẋ, ẏ, θ̇] (eq. 15).
+
+        PROPOSED and TRACTION clip every α to ±:attr:`alpha_max_rad` first (the face rule of
+        docs/kinematics.md); ORACLE uses the true q as it is, FIXED the flat K.
+        """
         twist = np.asarray(twist, dtype=float)
         if twist.shape != (3,) or not np.all(np.isfinite(twist)):
             raise ChugoError(f'body twist must be 3 finite numbers, got {twist!r}')
+        if model in ESTIMATED_MODELS:
+            q = limit_alpha(q, self.alpha_max_rad)
         result = self.inverse_for(q, model)
         return result.matrix @ twist, result
 
