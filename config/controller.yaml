@@ -25,7 +25,7 @@ body_estimator:
 
 reference_generator:
   ros__parameters:
-    model: proposed                  # proposed | fixed | oracle
+    model: proposed                  # proposed | fixed | oracle | traction
     use_stamped_cmd_vel: false
     cmd_vel_timeout_s: 0.5           # older cmd_vel -> zero references
     cmd_linear_max_mps: 2.0          # faster commands are rejected as garbage
@@ -35,6 +35,8 @@ reference_generator:
     max_linear_accel_mps2: 0.0
     max_angular_accel_radps2: 0.0
     min_cos: 0.2                     # K(q) ratio clamp (kinematics core default)
+    alpha_max_rad: 1.0471975511965976  # proposed/traction: |alpha| clipped to 60 deg for the
+                                     # references (docs/kinematics.md, faces); pi/2 = off
 
 traction_controller:
   ros__parameters:
@@ -50,3 +52,6 @@ traction_controller:
                                      # lockstep stays deterministic; chugo run --realtime sets 0.02
     control_period_s: 0.01
     max_wheel_speed_radps: 200.0
+    allocation: none                 # none | load (the traction mode: docs/traction.md)
+    traction_mu: 0.4                 # mu_hat of the load allocation (Table I static friction)
+    configuration_timeout_s: 0.05    # allocation load: older body_configuration -> eq. (19) only

@@ -9,7 +9,7 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
@@ -29,6 +29,9 @@ def generate_launch_description():
         params = [controller_yaml, {'use_sim_time': True}]
         if name == 'reference_generator':
             params.append({'model': controller})
+        if name == 'traction_controller':     # the traction mode = load-aware allocation
+            params.append({'allocation': PythonExpression(
+                ["'load' if '", controller, "' == 'traction' else 'none'"])})
         nodes.append(Node(package='chugo_vehicle', executable=name, name=name,
                           parameters=params, output='screen'))
     nodes.append(Node(package='chugo_vehicle', executable='vehicle_sim', name='vehicle_sim',
@@ -39,7 +42,7 @@ def generate_launch_description():
         DeclareLaunchArgument('scenario', default_value='step',
                               description='flat | slope | step'),
         DeclareLaunchArgument('controller', default_value='proposed',
-                              description='proposed | fixed | oracle'),
+                              description='proposed | fixed | oracle | traction'),
         DeclareLaunchArgument('seed', default_value='0'),
         DeclareLaunchArgument('profile', default_value='climbing',
                               description='physics profile of config/sim.yaml'),

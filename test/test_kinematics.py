@@ -244,9 +244,12 @@ def test_batch_equals_single():
 
 # --------------------------------------------------------------------- singularities, errors
 def test_near_singular_is_bounded_and_flagged():
-    """Rear axle at a vertical face with a level link: cos(α − θ) = 0 → clamp, flag."""
+    """Rear axle at a vertical face with a level link: cos(α − θ) = 0 → clamp, flag.
+
+    The unclipped K(q) (oracle): proposed clips α to alpha_max first and stays regular.
+    """
     q = BodyConfiguration(0.0, 0.0, math.pi / 2, 0.0, 0.0)
-    omega, result = PROTO.wheel_references([0.25, 0.0, 0.0], q)
+    omega, result = PROTO.wheel_references([0.25, 0.0, 0.0], q, ReferenceModel.ORACLE)
     assert result.near_singular
     assert np.all(np.isfinite(omega))
     assert result.group_ratios['rear'] == pytest.approx(1.0 / PROTO.min_cos)
@@ -289,3 +292,26 @@ def test_reference_model_parse():
 def test_all_descriptions_left_inverse_at_flat(kin):
     """Every description gives a full-rank flat K (J·K = I)."""
     np.testing.assert_allclose(kin.forward(FLAT) @ kin.flat.matrix, np.eye(3), atol=1e-9)
+
+
+def test_face_limit_keeps_the_rear_pushing():
+    """Middle axle at a face (α 90°): oracle's K(q) stops the rear group, proposed's does not.
+
+    The proposed and traction references clip α to ±alpha_max (docs/kinematics.md, faces);
+    with alpha_max = π/2 they are the paper's K(q) unchanged; the odometry K is never clipped.
+    """
+    face = BodyConfiguration(0.0, 0.0, 0.0, math.pi / 2, 0.0)
+    twist = [0.25, 0.0, 0.0]
+    oracle, _ = PROTO.wheel_references(twist, face, ReferenceModel.ORACLE)
+    proposed, _ = PROTO.wheel_references(twist, face, ReferenceModel.PROPOSED)
+    traction, _ = PROTO.wheel_references(twist, face, ReferenceModel.TRACTION)
+    flat, _ = PROTO.wheel_references(twist, FLAT, ReferenceModel.FIXED)
+    assert abs(oracle[0]) < 0.05 * abs(flat[0])
+    assert abs(proposed[0]) > 0.4 * abs(flat[0])
+    np.testing.assert_array_equal(proposed, traction)
+    unclipped = Kinematics(PROTO.vehicle, alpha_max_rad=math.pi / 2)
+    np.testing.assert_array_equal(unclipped.wheel_references(twist, face)[0], oracle)
+    np.testing.assert_array_equal(PROTO.inverse_for(face, ReferenceModel.PROPOSED).matrix,
+                                  PROTO.inverse(face).matrix)
+    with pytest.raises(ChugoError, match='alpha_max_rad'):
+        Kinematics(PROTO.vehicle, alpha_max_rad=2.0)

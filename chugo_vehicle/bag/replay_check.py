@@ -19,6 +19,7 @@ import time
 from chugo_vehicle.bag.compare import compare_topic
 from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import allocation_for
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.process import stop_group
 from chugo_vehicle.ros_env import release_domain_id, reserve_domain_id, ros_environment
@@ -95,6 +96,8 @@ def run_replay_check(bag, controller: str = 'proposed', output=None,
             extra = ['-p', f'model:={controller}'] if name == 'reference_generator' else []
             if name == 'reference_generator' and stamped_cmd_vel:
                 extra += ['-p', 'use_stamped_cmd_vel:=true']
+            if name == 'traction_controller':
+                extra += ['-p', f'allocation:={allocation_for(controller)}']
             start(name, '--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
                   *extra)
         recorder = start('bag_recorder', '--ros-args', '-p', f'output:={output}',

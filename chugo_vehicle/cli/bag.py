@@ -9,6 +9,7 @@ import sys
 from chugo_vehicle.bag.info import format_info
 from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import MODEL_NAMES
 
 
 def add_parser(subparsers) -> None:
@@ -55,7 +56,7 @@ def add_parser(subparsers) -> None:
                                      'compare their outputs with the recorded ones')
     check.add_argument('bag', help='bag of a chugo run (control path recorded)')
     check.add_argument('--controller', default='proposed',
-                       choices=('proposed', 'fixed', 'oracle'),
+                       choices=MODEL_NAMES,
                        help='reference model the run used')
     check.add_argument('--tolerance', type=float, default=1e-9,
                        help='max abs difference accepted (default 1e-9)')

@@ -20,13 +20,14 @@ import sys
 import time
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import MODEL_NAMES
 from chugo_vehicle.core.metrics import evaluate
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.eval import report
 from chugo_vehicle.eval.series import configuration_error, load_run
 from chugo_vehicle.paths import config_path, share_dir
 
-MODES = ('fixed', 'proposed', 'oracle')
+MODES = ('fixed', 'proposed', 'oracle')      # the default set; --modes takes any MODEL_NAMES
 #: The paper's figures the report sets ours against (Tables II, III; section 4.3).
 PAPER = {
     'slope': {'slip': {'fixed': 7.1, 'proposed': 4.0},
@@ -158,9 +159,10 @@ def sweep_mode(mode: str, args, progress: Progress) -> dict:
 def run(args) -> int:
     """Run the evaluation and write ``runs/<name>/report.md``."""
     modes = [m.strip() for m in args.modes.split(',') if m.strip()]
-    unknown = set(modes) - set(MODES)
+    unknown = set(modes) - set(MODEL_NAMES)
     if unknown:
-        raise ChugoError(f'unknown mode(s) {sorted(unknown)}; expected {", ".join(MODES)}')
+        raise ChugoError(f'unknown mode(s) {sorted(unknown)}; expected '
+                         f'{", ".join(MODEL_NAMES)}')
     name = args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(args.runs_dir) / name
     (out / 'bags').mkdir(parents=True, exist_ok=True)
@@ -168,8 +170,8 @@ def run(args) -> int:
     started = time.monotonic()
     sweep_modes = [] if args.no_sweep else \
         [m.strip() for m in args.sweep_modes.split(',') if m.strip()]
-    if set(sweep_modes) - set(MODES):
-        raise ChugoError(f'unknown sweep mode(s) {sorted(set(sweep_modes) - set(MODES))}')
+    if set(sweep_modes) - set(MODEL_NAMES):
+        raise ChugoError(f'unknown sweep mode(s) {sorted(set(sweep_modes) - set(MODEL_NAMES))}')
     sweep_runs = len(sweep_modes) * 7
     progress = Progress(total=2 * len(modes) + sweep_runs)
     evaluations, recorded, outcomes = {}, {}, {}

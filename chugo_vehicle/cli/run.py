@@ -23,13 +23,15 @@ import time
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import MODEL_NAMES
+from chugo_vehicle.core.params import allocation_for
 from chugo_vehicle.nodes._main import StopRequest
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
-CONTROLLERS = ('proposed', 'fixed', 'oracle')
+CONTROLLERS = MODEL_NAMES
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
 CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
 CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
@@ -399,6 +401,8 @@ def run(args) -> int:
                 overrides.append(f'model:={args.controller}')
                 if not args.no_cmd_vel:  # our driver stamps each command with its sample
                     overrides.append('use_stamped_cmd_vel:=true')
+            if name == 'traction_controller':
+                overrides.append(f'allocation:={allocation_for(args.controller)}')
             if name == 'traction_controller' and args.realtime:
                 overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
             graph.start(name, _node_args(controller_yaml, *overrides))

@@ -13,7 +13,8 @@ from typing import Any, Mapping
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import EstimatorSettings
-from chugo_vehicle.core.kinematics import ReferenceModel
+from chugo_vehicle.core.allocation import DEFAULT_TRACTION_MU
+from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
 from chugo_vehicle.core.pid import PidGains
 from chugo_vehicle.core.sensors import ChannelCalibration
 
@@ -166,14 +167,24 @@ def estimator_settings(values: Mapping[str, Any]) -> EstimatorNodeSettings:
 
 
 # ---------------------------------------------------------------- reference_generator
-MODELS = tuple(m.value for m in ReferenceModel)
+MODELS = MODEL_NAMES
+#: traction_controller allocation rules: none (eq. 19 only) | load (core/allocation.py).
+ALLOCATIONS = ('none', 'load')
+
+
+def allocation_for(model: str) -> str:
+    """Return the traction_controller ``allocation`` a controller mode needs."""
+    return 'load' if ReferenceModel.parse(model) is ReferenceModel.TRACTION else 'none'
 
 
 def reference_specs() -> list[ParamSpec]:
     """Return the reference_generator parameters (limits: 0 means off)."""
     return [
         ParamSpec('model', 'proposed', 'K(q) from: proposed (estimate) | fixed (flat) | '
-                  'oracle (simulator ground truth)', choices=MODELS),
+                  'oracle (simulator ground truth) | traction (as proposed)', choices=MODELS),
+        ParamSpec('alpha_max_rad', DEFAULT_ALPHA_MAX_RAD, 'proposed/traction: contact angles '
+                  'are clipped to ± this for the references (pi/2 = off) [rad]', 0.01,
+                  math.pi / 2, read_only=True),
         ParamSpec('use_stamped_cmd_vel', False, 'cmd_vel is geometry_msgs/TwistStamped',
                   read_only=True),
         ParamSpec('cmd_vel_timeout_s', 0.5, 'older cmd_vel gives zero references [s]',
@@ -208,6 +219,7 @@ class ReferenceSettings:
     max_linear_accel_mps2: float
     max_angular_accel_radps2: float
     min_cos: float
+    alpha_max_rad: float
 
 
 def reference_settings(values: Mapping[str, Any]) -> ReferenceSettings:
@@ -244,6 +256,14 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
         ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),
         ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '
                   'are garbage [rad/s]', 1.0, 1e4),
+        ParamSpec('allocation', 'none', 'torque allocation before eq. (19): none | load '
+                  '(keep each wheel inside traction_mu * N_hat; the traction mode)',
+                  choices=ALLOCATIONS),
+        ParamSpec('traction_mu', DEFAULT_TRACTION_MU, 'mu_hat of the load allocation '
+                  '(default: Table I static friction)', 0.01, 5.0),
+        ParamSpec('configuration_timeout_s', 0.05, 'allocation load: a body_configuration '
+                  'older than this (vs. the wheel sample) falls back to eq. (19) [s]',
+                  1e-3, 10.0),
     ]
 
 
@@ -257,6 +277,9 @@ class ControllerSettings:
     reference_wait_s: float
     control_period_s: float
     max_wheel_speed_radps: float
+    allocation: str = 'none'
+    traction_mu: float = DEFAULT_TRACTION_MU
+    configuration_timeout_s: float = 0.05
 
 
 def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
@@ -274,4 +297,7 @@ def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
         sensor_timeout_s=_num(values, 'sensor_timeout_s', positive=True),
         reference_wait_s=_num(values, 'reference_wait_s', low=0.0),
         control_period_s=_num(values, 'control_period_s', positive=True),
-        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True))
+        max_wheel_speed_radps=_num(values, 'max_wheel_speed_radps', positive=True),
+        allocation=str(values['allocation']).strip().lower(),
+        traction_mu=_num(values, 'traction_mu', positive=True),
+        configuration_timeout_s=_num(values, 'configuration_timeout_s', positive=True))

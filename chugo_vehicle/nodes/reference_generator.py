@@ -63,7 +63,8 @@ class ReferenceGenerator(Node):
         self.vehicle = load_vehicle_param(self)
         self._specs = reference_specs()
         self.settings = reference_settings(declare_all(self, self._specs))
-        self.kinematics = Kinematics(self.vehicle, min_cos=self.settings.min_cos)
+        self.kinematics = Kinematics(self.vehicle, min_cos=self.settings.min_cos,
+                                     alpha_max_rad=self.settings.alpha_max_rad)
         on_parameter_change(self, self._specs, reference_settings, self._apply)
         self.diag = Diagnostics(self, None)
         self.diag.refresh.append(self._refresh_values)

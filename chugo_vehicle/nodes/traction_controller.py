@@ -8,6 +8,13 @@ has not arrived yet, the answer waits for it at most ``reference_wait_s`` (wall 
 keeps lockstep runs deterministic without stalling on a lost message. Torques: eq. (17) per
 wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pid`).
 
+With ``allocation: load`` (the ``traction`` mode) the torques of eq. (17) are first
+redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo_vehicle.core.
+allocation`), N̂ from the ``body_configuration`` matched like the reference (the newest one
+stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
+step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
+(counted, throttled warning).
+
 Safety: no reference, or one older than ``reference_timeout_s`` against the sample → zero
 torque (integrators reset); no ``wheel_states`` for ``sensor_timeout_s`` of wall time → one
 zero-torque command stamped with the node clock. Both are counted on ``diagnostics``.
@@ -22,7 +29,10 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from chugo_vehicle.core.allocation import TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration
+from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
@@ -46,12 +56,16 @@ class TractionController(Node):
         self._specs = controller_specs(limit)
         self.settings = controller_settings(declare_all(self, self._specs), limit)
         self.pid = WheelPid(len(self.wheel_names), self.settings.gains)
+        self.loads = LoadModel(self.vehicle)
+        self.allocator = TorqueAllocator(self.vehicle, self.settings.traction_mu)
+        self._configs = deque(maxlen=32)   # (stamp [s], BodyConfiguration)
         on_parameter_change(self, self._specs, lambda v: controller_settings(v, limit),
                             self._apply)
         self.diag = Diagnostics(self, 'wheel_states')
         self.diag.refresh.append(self._refresh_values)
         self._last_c = None                # c of the last answer
         self._last_age = None              # its reference's age [s]
+        self._last_demand = None           # friction share s of the last load estimate
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
@@ -63,6 +77,8 @@ class TractionController(Node):
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
                                  CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
+        self.create_subscription(JointState, 'body_configuration', self._on_configuration,
+                                 CONTROL_QOS)
         self._wait_timer = self.create_timer(0.002, self._on_wait_timer,
                                              clock=steady_clock())
         self._wait_timer.cancel()
@@ -72,13 +88,16 @@ class TractionController(Node):
 
     def _apply(self, settings):
         self.pid.set_gains(settings.gains)
+        self.allocator.set_mu(settings.traction_mu)
         self.settings = settings
         self._update_values()
 
     def _update_values(self):
         g = self.settings.gains
         self.diag.values.update({'kp': g.kp, 'ki': g.ki, 'kd': g.kd,
-                                 'torque_max_nm': g.torque_max_nm})
+                                 'torque_max_nm': g.torque_max_nm,
+                                 'allocation': self.settings.allocation,
+                                 'traction_mu': self.settings.traction_mu})
 
     # ---------------------------------------------------------------- inputs
     def _check(self, msg: JointState, field: str, last_t):
@@ -110,6 +129,46 @@ class TractionController(Node):
         self._refs.append((t, omega_ref))
         if self._pending is not None and self._reference_ready(self._pending[0]):
             self._answer(*self._pending[:3])
+
+    def _on_configuration(self, msg: JointState):
+        """Keep the body configuration for the load allocation (stamp-matched on use)."""
+        self.diag.tick('body_configuration')
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            if not math.isfinite(t) or t < 0.0:
+                raise ChugoError('negative header stamp')
+            values = named_values(msg, BodyConfiguration.NAMES, 'position')
+            if np.max(np.abs(values)) > math.pi:
+                raise ChugoError('configuration angle beyond ±π')
+        except ChugoError as exc:
+            self.diag.drop('bad_body_configuration', str(exc))
+            return
+        if self._configs and t <= self._configs[-1][0]:
+            if t < self._configs[-1][0] - 1.0:
+                self._configs.clear()      # time restarted
+            else:
+                return                     # a repeat or an older one: the newer is kept
+        self._configs.append((t, BodyConfiguration.from_sequence(values)))
+
+    def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
+        """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
+        q = None
+        for ct, value in reversed(self._configs):
+            if ct < t:
+                q = value if t - ct <= self.settings.configuration_timeout_s else None
+                break
+        if q is None:
+            self.diag.drop('allocation_no_configuration', 'no fresh body_configuration: '
+                           'common saturation only')
+            return torque, c
+        estimate = self.loads.estimate(q)
+        result = self.allocator.allocate(raw, estimate.wheel_n,
+                                         self.settings.gains.torque_max_nm)
+        self._last_demand = estimate.friction_demand
+        if not result.feasible:
+            self.diag.drop('allocation_infeasible', 'traction demand beyond traction_mu * '
+                           'N_hat: common saturation only')
+        return result.torque_nm, result.c
 
     def _on_wheels(self, msg: JointState):
         self.diag.tick('wheel_states')
@@ -143,6 +202,7 @@ class TractionController(Node):
     def _restart(self):
         """Time went backwards (a restarted simulation or bag): forget everything."""
         self._refs.clear()
+        self._configs.clear()
         self._prev_sample_t = None
         self._last_answer_t = None
         self._pending = None
@@ -204,6 +264,8 @@ class TractionController(Node):
             try:
                 result = self.pid.update(ref[1], omega, dt)
                 torque, c = result.torque_nm, result.c
+                if s.allocation == 'load':
+                    torque, c = self._allocate(t, result.raw_torque_nm, torque, c)
             except ChugoError as exc:            # defensive: inputs were checked already
                 self.diag.drop('pid_rejected', str(exc))
                 torque, c = np.zeros(n), 1.0
@@ -228,6 +290,8 @@ class TractionController(Node):
         """Format the last answer's c and reference age for the diagnostics report."""
         if self._last_age is not None:
             self.diag.values['reference_age_s'] = f'{self._last_age:.4f}'
+        if self._last_demand is not None:
+            self.diag.values['friction_demand'] = f'{self._last_demand:.3f}'
         if self._last_c is not None:
             self.diag.values['c'] = f'{self._last_c:.4f}'
             if self.diag.level == OK and self.diag.message == 'saturated':

@@ -1,0 +1,104 @@
+"""Load-aware torque allocation (core/allocation.py)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+from chugo_vehicle.core.allocation import TorqueAllocator
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration
+from chugo_vehicle.core.loads import LoadModel
+from chugo_vehicle.core.vehicle import load_vehicle
+
+TAU_MAX = 10.0
+X_WHEELS = [0, 2, 3, 4, 6]      # wheel_1, 3, 4, 5, 7 push along x
+
+PROTOTYPE = load_vehicle(Path(__file__).resolve().parent.parent / 'config' / 'vehicle.yaml')
+
+
+def _push(allocator, tau):
+    return allocator._sign * np.asarray(tau)
+
+
+def test_excess_moves_to_loaded_wheels_and_keeps_the_body_force(prototype):
+    """A wheel over μ̂·N̂·r gives its excess to loaded wheels; the x force is unchanged."""
+    allocator = TorqueAllocator(prototype, mu=0.4)
+    loads = LoadModel(prototype).estimate(BodyConfiguration()).wheel_n
+    limit = 0.4 * loads * prototype.wheel_radius_m
+    tau = allocator._sign * np.array([0.8, 0.0, 0.8, 0.8, 0.8, 0.0, 0.8])
+    result = allocator.allocate(tau, loads, TAU_MAX)
+    assert result.feasible and result.c == 1.0
+    push = _push(allocator, result.torque_nm)
+    assert np.all(np.abs(push) <= limit + 1e-9)
+    assert push[X_WHEELS].sum() == pytest.approx(_push(allocator, tau)[X_WHEELS].sum())
+    assert push[3] > 0.8                                 # the heavy middle wheel takes more
+    assert push[0] == pytest.approx(push[2])             # symmetric wheels: no yaw moment
+    assert push[4] == pytest.approx(push[6])
+
+
+def test_within_limits_is_untouched(prototype):
+    """Torques already inside every limit pass through unchanged."""
+    allocator = TorqueAllocator(prototype, mu=0.4)
+    loads = np.full(7, 100.0)
+    tau = np.array([0.3, -0.1, -0.3, 0.5, 0.2, 0.1, -0.2])
+    result = allocator.allocate(tau, loads, TAU_MAX)
+    assert result.feasible and result.moved_nm == 0.0
+    np.testing.assert_array_equal(result.torque_nm, tau)
+
+
+def test_infeasible_falls_back_to_common_saturation(prototype):
+    """Demand beyond the class's total capacity: the PID torques, commonly saturated."""
+    allocator = TorqueAllocator(prototype, mu=0.4)
+    tau = allocator._sign * np.array([20.0, 0.0, 20.0, 20.0, 20.0, 0.0, 5.0])
+    result = allocator.allocate(tau, np.full(7, 10.0), TAU_MAX)
+    assert not result.feasible
+    np.testing.assert_allclose(result.torque_nm, tau * 0.5)
+    assert result.c == pytest.approx(0.5)
+
+
+def test_bad_input_is_rejected(prototype):
+    """Wrong lengths, NaN torques, a bad τmax or μ̂ raise ChugoError."""
+    allocator = TorqueAllocator(prototype)
+    with pytest.raises(ChugoError):
+        allocator.allocate(np.zeros(6), np.zeros(7), TAU_MAX)
+    with pytest.raises(ChugoError):
+        allocator.allocate(np.full(7, np.nan), np.zeros(7), TAU_MAX)
+    with pytest.raises(ChugoError):
+        allocator.allocate(np.zeros(7), np.zeros(7), 0.0)
+    with pytest.raises(ChugoError):
+        TorqueAllocator(prototype, mu=-1.0)
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+load = st.one_of(st.floats(-50.0, 500.0, allow_nan=False), st.just(float('nan')),
+                 st.just(float('inf')))
+angle = st.floats(-1.5, 1.5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(finite, min_size=7, max_size=7), st.lists(load, min_size=7, max_size=7),
+       st.floats(0.01, 5.0), st.floats(0.01, 20.0))
+def test_never_non_finite_never_above_tau_max(tau, loads, mu, tau_max):
+    """Random torques, loads (even NaN or negative), μ̂ and τmax: finite and |τ| ≤ τmax."""
+    result = TorqueAllocator(PROTOTYPE, mu).allocate(tau, loads, tau_max)
+    assert np.all(np.isfinite(result.torque_nm))
+    assert np.all(np.abs(result.torque_nm) <= tau_max)
+    assert 0.0 < result.c <= 1.0
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.tuples(st.floats(-0.7, 0.7), st.floats(-1.0, 1.0), angle, angle, angle),
+       st.lists(st.floats(-15.0, 15.0), min_size=7, max_size=7))
+def test_with_estimated_loads_over_random_configurations(q, tau):
+    """Loads from random configurations: bounded torques; feasible ⇒ inside every limit."""
+    loads = LoadModel(PROTOTYPE).estimate(BodyConfiguration(*q)).wheel_n
+    allocator = TorqueAllocator(PROTOTYPE, 0.4)
+    result = allocator.allocate(tau, loads, TAU_MAX)
+    assert np.all(np.isfinite(result.torque_nm))
+    assert np.all(np.abs(result.torque_nm) <= TAU_MAX)
+    if result.feasible and result.c == 1.0:
+        limit = 0.4 * loads * PROTOTYPE.wheel_radius_m
+        assert np.all(np.abs(result.torque_nm) <= limit + 1e-6)
