@@ -119,7 +119,7 @@ def test_garbage_configuration_is_dropped(generator, bad):
 
 def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_root,
                                                prototype):
-    from chugo_vehicle.core.kinematics import Kinematics
+    from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
     probe = _start(ros_context, node_process, repo_root, 'model:=fixed')
     try:
         probe.publisher(None, 'cmd_vel').publish(_twist(0.25))
@@ -134,6 +134,16 @@ def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_r
         assert _reference_for(probe, 8.01, [0.0] * 5, timeout=0.5) is None
         assert _reference_for(probe, 8.02, [0.0] * 5, topic='sim/body_configuration') \
             is not None
+        # traction: the proposed references (α clipped at alpha_max) from body_configuration.
+        assert probe.set_parameters('reference_generator', {'model': 'traction'})[0] \
+            .successful
+        face = [0.0, 0.0, 0.0, math.pi / 2, 0.0]
+        probe.publisher(None, 'cmd_vel').publish(_twist(0.25))
+        probe.spin(0.1)
+        answer = _reference_for(probe, 8.03, face)
+        expected, _ = Kinematics(prototype).wheel_references(
+            [0.25, 0.0, 0.0], BodyConfiguration(*face), ReferenceModel.PROPOSED)
+        np.testing.assert_allclose(answer.velocity, expected, atol=1e-9)
     finally:
         probe.close()
 
@@ -183,16 +193,24 @@ def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
         probe.close()
 
 
-def test_near_singular_configuration_is_bounded_and_reported(generator, prototype):
+def test_near_singular_configuration_is_bounded_and_reported(ros_context, node_process,
+                                                            repo_root, prototype):
+    """The paper's unclipped K(q) (alpha_max_rad = π/2) at a face: bounded and reported."""
     from node_helpers import diagnostic_values
     from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
     q = [0.0, 0.0, 0.0, 0.0, math.pi / 2]          # front axle straight up a step face
     assert Kinematics(prototype).inverse(BodyConfiguration(*q)).near_singular
-    generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
-    generator.spin(0.1)
-    answer = _reference_for(generator, 11.0, q)
-    assert answer is not None and all(math.isfinite(v) for v in answer.velocity)
-    assert max(abs(v) for v in answer.velocity) < 0.25 / prototype.wheel_radius_m / 0.2 + 1e-6
-    diags = generator.received['diagnostics']
-    assert generator.spin_until(lambda: int(diagnostic_values(
-        diags, 'reference_generator').get('near_singular', 0)) >= 1, 5.0)
+    generator = _start(ros_context, node_process, repo_root,
+                       f'alpha_max_rad:={math.pi / 2!r}')
+    try:
+        generator.publisher(None, 'cmd_vel').publish(_twist(0.25))
+        generator.spin(0.1)
+        answer = _reference_for(generator, 11.0, q)
+        assert answer is not None and all(math.isfinite(v) for v in answer.velocity)
+        assert max(abs(v) for v in answer.velocity) < \
+            0.25 / prototype.wheel_radius_m / 0.2 + 1e-6
+        diags = generator.received['diagnostics']
+        assert generator.spin_until(lambda: int(diagnostic_values(
+            diags, 'reference_generator').get('near_singular', 0)) >= 1, 5.0)
+    finally:
+        generator.close()

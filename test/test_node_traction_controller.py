@@ -181,3 +181,68 @@ def test_silent_wheel_states_give_one_zero_torque_command(controller):
     diags = controller.received['diagnostics']
     assert controller.spin_until(lambda: int(diagnostic_values(
         diags, 'traction_controller').get('sensor_timeouts', 0)) >= 1, 5.0)
+
+
+@pytest.fixture
+def load_controller(ros_context, node_process, repo_root):
+    """Start traction_controller with ``allocation:=load`` (the traction mode)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from node_helpers import Probe
+    from sensor_msgs.msg import JointState
+    node_process('traction_controller', '--ros-args', '--params-file',
+                 str(repo_root / 'config' / 'controller.yaml'), '-p', 'allocation:=load')
+    probe = Probe(ros_context)
+    probe.publisher(JointState, 'wheel_references')
+    probe.publisher(JointState, 'wheel_states')
+    probe.publisher(JointState, 'body_configuration')
+    probe.collect(JointState, 'wheel_effort_commands')
+    probe.collect(DiagnosticArray, 'diagnostics')
+    assert probe.wait_for_subscribers(['wheel_references', 'wheel_states',
+                                       'body_configuration'])
+    assert probe.wait_for_publishers(['wheel_effort_commands'])
+    yield probe
+    probe.close()
+
+
+def _configuration(t, values):
+    from node_helpers import stamp
+    from sensor_msgs.msg import JointState
+    from chugo_vehicle.core.kinematics import BodyConfiguration
+    msg = JointState()
+    msg.header.stamp = stamp(t)
+    msg.name = list(BodyConfiguration.NAMES)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def test_load_allocation_matches_the_core(load_controller, prototype, repo_root):
+    """allocation:=load: the answer is the core allocator's, from the t−1 configuration."""
+    from node_helpers import diagnostic_values
+    from chugo_vehicle.core.allocation import TorqueAllocator
+    from chugo_vehicle.core.kinematics import BodyConfiguration
+    from chugo_vehicle.core.loads import LoadModel
+    from chugo_vehicle.core.pid import PidGains, WheelPid
+    probe = load_controller
+    kp, ki = _gains(repo_root)
+    ref = np.array([2.0, 0.0, -2.0, 2.0, 2.0, 0.0, -2.0])
+    # No configuration yet: plain eq. (19), counted.
+    assert _prime(probe, 59.0, ref)
+    diags = probe.received['diagnostics']
+    assert probe.spin_until(lambda: int(diagnostic_values(
+        diags, 'traction_controller').get('allocation_no_configuration', 0)) >= 1, 5.0)
+    q = (0.0, 0.0, 0.0, 0.0, 0.0)
+    core = WheelPid(7, PidGains(kp=kp, ki=ki, kd=0.0,
+                                torque_max_nm=prototype.motor.torque_limit_nm))
+    loads = LoadModel(prototype).estimate(BodyConfiguration(*q)).wheel_n
+    allocator = TorqueAllocator(prototype, 0.4)
+    moved = 0.0
+    for k in range(1, 4):
+        t = 60.0 + 0.01 * k
+        probe.publisher(None, 'body_configuration').publish(_configuration(t - 0.01, q))
+        answer = _step(probe, t, ref, np.zeros(7))
+        assert answer is not None
+        raw = core.update(ref, np.zeros(7), 0.01).raw_torque_nm
+        expected = allocator.allocate(raw, loads, prototype.motor.torque_limit_nm)
+        np.testing.assert_allclose(answer.effort, expected.torque_nm, atol=1e-9)
+        moved += expected.moved_nm
+    assert moved > 0.0                      # the case exercises the redistribution
