@@ -66,6 +66,7 @@ class TractionController(Node):
         self._last_c = None                # c of the last answer
         self._last_age = None              # its reference's age [s]
         self._last_demand = None           # friction share s of the last load estimate
+        self._fallback_warned = {}         # allocation fallback key -> monotonic time
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
@@ -158,17 +159,25 @@ class TractionController(Node):
                 q = value if t - ct <= self.settings.configuration_timeout_s else None
                 break
         if q is None:
-            self.diag.drop('allocation_no_configuration', 'no fresh body_configuration: '
-                           'common saturation only')
+            self._fallback('allocation_no_configuration', 'no fresh body_configuration')
             return torque, c
         estimate = self.loads.estimate(q)
         result = self.allocator.allocate(raw, estimate.wheel_n,
                                          self.settings.gains.torque_max_nm)
         self._last_demand = estimate.friction_demand
         if not result.feasible:
-            self.diag.drop('allocation_infeasible', 'traction demand beyond traction_mu * '
-                           'N_hat: common saturation only')
+            self._fallback('allocation_infeasible', 'traction demand beyond traction_mu * '
+                           'N_hat')
         return result.torque_nm, result.c
+
+    def _fallback(self, key: str, why: str):
+        """Count an allocation fallback (eq. 19 alone) and warn about it, throttled."""
+        self.diag.count(key)
+        now = time.monotonic()
+        if now - self._fallback_warned.get(key, -1e9) >= self.diag.warn_period_s:
+            self._fallback_warned[key] = now
+            self.get_logger().warning(f'{key} ({self.diag.counters[key]} so far): {why}; '
+                                      'common saturation only')
 
     def _on_wheels(self, msg: JointState):
         self.diag.tick('wheel_states')
