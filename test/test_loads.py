@@ -1,9 +1,8 @@
 """The quasi-static normal-load estimate (core/loads.py): statics checks and the simulator."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import math
+from pathlib import Path
 
 from hypothesis import given, settings, strategies as st
 import numpy as np

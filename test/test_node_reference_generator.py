@@ -194,7 +194,7 @@ def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
 
 
 def test_near_singular_configuration_is_bounded_and_reported(ros_context, node_process,
-                                                            repo_root, prototype):
+                                                             repo_root, prototype):
     """The paper's unclipped K(q) (alpha_max_rad = π/2) at a face: bounded and reported."""
     from node_helpers import diagnostic_values
     from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics

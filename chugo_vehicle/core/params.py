@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping
 
+from chugo_vehicle.core.allocation import DEFAULT_TRACTION_MU
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import EstimatorSettings
-from chugo_vehicle.core.allocation import DEFAULT_TRACTION_MU
 from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
 from chugo_vehicle.core.pid import PidGains
 from chugo_vehicle.core.sensors import ChannelCalibration
