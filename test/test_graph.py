@@ -59,6 +59,33 @@ def test_proposed_crosses_the_step(tmp_path):
     assert _tagged_processes(tag) == []
 
 
+def test_traction_mode_runs_the_load_allocation(tmp_path):
+    """``--controller traction``: the controller allocates from stamp-matched configurations."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from chugo_vehicle.bag.reader import open_bag
+    summary, bag = tmp_path / 'summary.json', tmp_path / 'bag'
+    tag = f'traction-{os.getpid()}'
+    proc = subprocess.run(_chugo('flat', '--controller', 'traction', '--record', str(bag),
+                                 '--summary-json', str(summary), '--timeout', '170'),
+                          env=_chugo_env(tag), capture_output=True, text=True, timeout=200)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(summary.read_text())['outcome'] == 'success'
+    values = {}
+    with open_bag(bag) as reader:
+        for message in reader.messages(['/diagnostics']):
+            for status in deserialize_message(bytes(message.data), DiagnosticArray).status:
+                if 'traction_controller' in status.name:
+                    values = {kv.key: kv.value for kv in status.values}
+    assert values.get('allocation') == 'load', values
+    published = int(values['published'])
+    assert published > 100
+    # Lockstep: the configuration of sample t−1 is there whenever its reference is.
+    assert int(values.get('allocation_no_configuration', 0)) <= 0.02 * published, values
+    assert _tagged_processes(tag) == []
+
+
 class _Driver:
     """An independent rclpy process's view: publishes cmd_vel, reads sim/odom and torques."""
 
