@@ -8,6 +8,13 @@ has not arrived yet, the answer waits for it at most ``reference_wait_s`` (wall 
 keeps lockstep runs deterministic without stalling on a lost message. Torques: eq. (17) per
 wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pid`).
 
+With ``allocation: load`` (the ``traction`` mode) the torques of eq. (17) are first
+redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo_vehicle.core.
+allocation`), N̂ from the ``body_configuration`` matched like the reference (the newest one
+stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
+step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
+(counted, throttled warning).
+
 Safety: no reference, or one older than ``reference_timeout_s`` against the sample, while
 wheel samples keep coming → the wheels are brought to rest: the last reference is scaled
 down (one factor for all wheels, so the direction of travel is kept) at
@@ -19,13 +26,17 @@ wall time → one zero-torque command stamped with the node clock. Both are coun
 from __future__ import annotations
 
 from collections import deque
+import math
 import time
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from chugo_vehicle.core.allocation import TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration
+from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
 from chugo_vehicle.core.stamps import StampGuard, Verdict
@@ -47,12 +58,17 @@ class TractionController(Node):
         self._specs = controller_specs(limit)
         self.settings = controller_settings(declare_all(self, self._specs), limit)
         self.pid = WheelPid(len(self.wheel_names), self.settings.gains)
+        self.loads = LoadModel(self.vehicle)
+        self.allocator = TorqueAllocator(self.vehicle, self.settings.traction_mu)
+        self._configs = deque(maxlen=32)   # (stamp [s], BodyConfiguration)
         on_parameter_change(self, self._specs, lambda v: controller_settings(v, limit),
                             self._apply)
         self.diag = Diagnostics(self, 'wheel_states')
         self.diag.refresh.append(self._refresh_values)
         self._last_c = None                # c of the last answer
         self._last_age = None              # its reference's age [s]
+        self._last_demand = None           # friction share s of the last load estimate
+        self._fallback_warned = {}         # allocation fallback key -> monotonic time
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
@@ -64,10 +80,13 @@ class TractionController(Node):
         self._last_ref = None              # ω_ref (n,) of the last fresh reference used
         self._brake_ref = None             # ramp-to-rest reference while refs are stale
         self._ref_stamps = StampGuard()
+        self._config_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
                                  CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
+        self.create_subscription(JointState, 'body_configuration', self._on_configuration,
+                                 CONTROL_QOS)
         self._wait_timer = self.create_timer(0.002, self._on_wait_timer,
                                              clock=steady_clock())
         self._wait_timer.cancel()
@@ -77,13 +96,16 @@ class TractionController(Node):
 
     def _apply(self, settings):
         self.pid.set_gains(settings.gains)
+        self.allocator.set_mu(settings.traction_mu)
         self.settings = settings
         self._update_values()
 
     def _update_values(self):
         g = self.settings.gains
         self.diag.values.update({'kp': g.kp, 'ki': g.ki, 'kd': g.kd,
-                                 'torque_max_nm': g.torque_max_nm})
+                                 'torque_max_nm': g.torque_max_nm,
+                                 'allocation': self.settings.allocation,
+                                 'traction_mu': self.settings.traction_mu})
 
     # ---------------------------------------------------------------- inputs
     def _check(self, msg: JointState, field: str):
@@ -113,6 +135,56 @@ class TractionController(Node):
         self._refs.append((t, omega_ref))
         if self._pending is not None and self._reference_ready(self._pending[0]):
             self._answer(*self._pending[:3])
+
+    def _on_configuration(self, msg: JointState):
+        """Keep the body configuration for the load allocation (stamp-matched on use)."""
+        self.diag.tick('body_configuration')
+        try:
+            t = stamp_to_s(msg.header.stamp)
+            values = named_values(msg, BodyConfiguration.NAMES, 'position')
+            if np.max(np.abs(values)) > math.pi:
+                raise ChugoError('configuration angle beyond ±π')
+        except ChugoError as exc:
+            self.diag.drop('bad_body_configuration', str(exc))
+            return
+        verdict = self._config_stamps.check(t)
+        if verdict is Verdict.INVALID:
+            self.diag.drop('bad_body_configuration', self._config_stamps.reason)
+            return
+        if verdict is Verdict.DROP:
+            self.diag.drop('out_of_order_configuration', self._config_stamps.reason)
+            return
+        if verdict is Verdict.RESTART:
+            self._configs.clear()          # a new timeline of configurations
+        self._configs.append((t, BodyConfiguration.from_sequence(values)))
+
+    def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
+        """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
+        q = None
+        for ct, value in reversed(self._configs):
+            if ct < t:
+                q = value if t - ct <= self.settings.configuration_timeout_s else None
+                break
+        if q is None:
+            self._fallback('allocation_no_configuration', 'no fresh body_configuration')
+            return torque, c
+        estimate = self.loads.estimate(q)
+        result = self.allocator.allocate(raw, estimate.wheel_n,
+                                         self.settings.gains.torque_max_nm)
+        self._last_demand = estimate.friction_demand
+        if not result.feasible:
+            self._fallback('allocation_infeasible', 'traction demand beyond traction_mu * '
+                           'N_hat')
+        return result.torque_nm, result.c
+
+    def _fallback(self, key: str, why: str):
+        """Count an allocation fallback (eq. 19 alone) and warn about it, throttled."""
+        self.diag.count(key)
+        now = time.monotonic()
+        if now - self._fallback_warned.get(key, -1e9) >= self.diag.warn_period_s:
+            self._fallback_warned[key] = now
+            self.get_logger().warning(f'{key} ({self.diag.counters[key]} so far): {why}; '
+                                      'common saturation only')
 
     def _on_wheels(self, msg: JointState):
         self.diag.tick('wheel_states')
@@ -151,6 +223,8 @@ class TractionController(Node):
         self._ref_stamps.reset()
         self._last_ref = None
         self._brake_ref = None
+        self._configs.clear()
+        self._config_stamps.reset()
         self._prev_sample_t = None
         self._last_answer_t = None
         self._pending = None
@@ -219,6 +293,8 @@ class TractionController(Node):
             try:
                 result = self.pid.update(target, omega, dt)
                 torque, c = result.torque_nm, result.c
+                if s.allocation == 'load':
+                    torque, c = self._allocate(t, result.raw_torque_nm, torque, c)
             except ChugoError as exc:            # defensive: inputs were checked already
                 self.diag.drop('pid_rejected', str(exc))
                 torque, c = np.zeros(n), 1.0
@@ -256,6 +332,8 @@ class TractionController(Node):
         """Format the last answer's c and reference age for the diagnostics report."""
         if self._last_age is not None:
             self.diag.values['reference_age_s'] = f'{self._last_age:.4f}'
+        if self._last_demand is not None:
+            self.diag.values['friction_demand'] = f'{self._last_demand:.3f}'
         if self._last_c is not None:
             self.diag.values['c'] = f'{self._last_c:.4f}'
             if self.diag.level == OK and self.diag.message == 'saturated':
