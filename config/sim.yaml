@@ -6,7 +6,7 @@
 vehicle_sim:
   ros__parameters:
     scenario: step              # flat | slope | step (config/scenarios.yaml)
-    profile: paper_mu04         # a profile below; the evaluation states which it used
+    profile: paper              # a profile below; the evaluation states which it used
     mode: lockstep              # lockstep | realtime
     seed: 0
     control_rate_hz: 100.0
@@ -23,25 +23,36 @@ vehicle_sim:
         control_rate_hz: 100.0
         solver_iterations: 50
         wheel_model: rounded            # rounded | sphere | cylinder (docs/vehicle_model.md)
-        wheel_mu: 0.4                   # Table I static friction (Bullet: wheel_mu * ground_mu)
+        wheel_mu_static: 0.4            # Table I; Bullet: wheel mu * ground_mu, the wheel's
+        wheel_mu_kinetic: 0.3           #   value switched per contact (stick: static, slide: kinetic)
         ground_mu: 1.0
         body_mu: 0.5                    # chassis boxes against terrain
         contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
         contact_damping_n_s_per_m: 1100.0     # ~ 2 sqrt(k m), m ~ 3 kg per wheel
         gravity_mps2: 9.81
         settle_s: 0.3                   # physics time to settle at the start pose before t = 0
-      profiles:
-        paper_mu04:
-          description: Table I friction (static 0.4) as the single Bullet coefficient
-          wheel_mu: 0.4
-        slope_mu04:
-          description: Table I friction; rear part's centre of mass 70 mm further back (passes the 45 deg slope)
-          wheel_mu: 0.4
-          link_com_m:
-            rear: [-0.270, 0.0, 0.020]
+      # What a seed draws besides sensor noise (its own random stream): uniform in +-value.
+      # All zero = unperturbed runs. docs/vehicle_model.md "Perturbed repeats".
+      perturbation:
+        start_x_m: 0.010                # start position along x
+        start_yaw_deg: 0.5              # start heading
+        friction_rel: 0.03              # one factor (1 +- 0.03) on both mu_static and mu_kinetic
+        obstacle_x_m: 0.005             # where the step / slope begins (terrain start_x_m)
+      profiles:                         # every profile gives both friction coefficients
+        paper:
+          description: Table I friction, static 0.4 / kinetic 0.3
+          wheel_mu_static: 0.4
+          wheel_mu_kinetic: 0.3
+        calibrated:
+          description: provisional (mu_k = 0.75 mu_s); to be set by the calibration on the baseline
+          wheel_mu_static: 1.0
+          wheel_mu_kinetic: 0.75
         climbing:
-          description: the smallest friction found to climb the 0.09 m step (docs/vehicle_model.md)
-          wheel_mu: 0.8
+          description: friction well above the step-climbing threshold, for functional tests and examples
+          wheel_mu_static: 1.2
+          wheel_mu_kinetic: 0.9
+      profile_aliases:                  # former names
+        paper_mu04: paper
       sensors:
         # I/O card, nominal transfer (sensor_bridge inverts exactly this; change it only together):
         # pot_joint_1 = 2.5 + 2.0 theta_a, pot_joint_2 = 2.5 + 2.0 roll_joint_2,

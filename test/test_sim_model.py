@@ -15,6 +15,7 @@ from chugo_vehicle.core.vehicle import vehicle_from_dict
 from chugo_vehicle.sim.config import (load_scenario, load_scenarios, load_sim_config,
                                       profile_names, SensorChannel, SensorConfig,
                                       sim_config_from_dict)
+from chugo_vehicle.sim.perturbation import draw_perturbation, Perturbation
 from chugo_vehicle.sim.sensors import SensorModel
 from chugo_vehicle.sim.simulator import RunState, VehicleSimulator
 from chugo_vehicle.sim.urdf import PITCH_LINK_MASS_KG, vehicle_urdf
@@ -137,33 +138,83 @@ def _sim(document):
 
 
 def test_sim_config_profiles_and_validation():
-    """Both named profiles load; bad values raise naming the field."""
-    assert {'paper_mu04', 'slope_mu04', 'climbing'} <= set(profile_names())
-    paper = load_sim_config(profile='paper_mu04')
-    assert paper.wheel_mu == pytest.approx(0.4)
-    assert load_sim_config(profile='climbing').wheel_mu > paper.wheel_mu
+    """The named profiles load with both friction values; bad values raise naming the field."""
+    assert {'paper', 'calibrated', 'climbing'} <= set(profile_names())
+    paper = load_sim_config(profile='paper')
+    assert (paper.wheel_mu_static, paper.wheel_mu_kinetic) == pytest.approx((0.4, 0.3))
+    assert load_sim_config(profile='paper_mu04') == paper          # the former name
+    calibrated = load_sim_config(profile='calibrated')
+    assert calibrated.wheel_mu_kinetic == pytest.approx(0.75 * calibrated.wheel_mu_static)
+    assert load_sim_config(profile='climbing').wheel_mu_static > paper.wheel_mu_static
     assert paper.substeps * paper.control_rate_hz == pytest.approx(paper.physics_rate_hz)
+    # Overrides: both values, or static alone with the profile's ratio.
+    both = load_sim_config(profile='paper', mu_static=0.9, mu_kinetic=0.5)
+    assert (both.wheel_mu_static, both.wheel_mu_kinetic) == pytest.approx((0.9, 0.5))
+    alone = load_sim_config(profile='paper', mu_static=0.8)
+    assert alone.wheel_mu_kinetic == pytest.approx(0.6)
+    assert paper.with_friction(1.0) == load_sim_config(profile='paper', mu_static=1.0)
+    assert paper.with_friction(1.0, 0.5).friction.mu_kinetic == pytest.approx(0.5)
     document = yaml.safe_load((CONFIG / 'sim.yaml').read_text())
     with pytest.raises(ChugoError, match='unknown profile'):
         sim_config_from_dict(document, 'nope')
     with pytest.raises(ChugoError, match='physics_rate_hz'):
-        sim_config_from_dict(document, 'paper_mu04', physics_rate_hz=250.0)
-    with pytest.raises(ChugoError, match='wheel_mu'):
-        sim_config_from_dict(document, 'paper_mu04', wheel_mu=float('nan'))
+        sim_config_from_dict(document, 'paper', physics_rate_hz=250.0)
+    with pytest.raises(ChugoError, match='wheel_mu_static'):
+        sim_config_from_dict(document, 'paper', wheel_mu_static=float('nan'))
+    with pytest.raises(ChugoError, match='mu_kinetic'):
+        sim_config_from_dict(document, 'paper', mu_static=0.4, mu_kinetic=0.5)
+    with pytest.raises(ChugoError, match='mu_static'):
+        sim_config_from_dict(document, 'paper', mu_static=-1.0)
     bad = copy.deepcopy(document)
-    _sim(bad)['physics']['wheel_mu'] = -0.4
-    with pytest.raises(ChugoError, match='wheel_mu'):
+    _sim(bad)['physics']['wheel_mu_kinetic'] = -0.4
+    with pytest.raises(ChugoError, match='wheel_mu_kinetic'):
         sim_config_from_dict(bad)
     bad = copy.deepcopy(document)
-    _sim(bad)['profiles']['slope_mu04']['link_com_m'] = {'middle': [0.0, 0.0, 0.0]}
+    _sim(bad)['profiles']['paper']['wheel_mu_kinetic'] = 0.5      # above static
+    with pytest.raises(ChugoError, match='profiles.paper.*mu_kinetic'):
+        sim_config_from_dict(bad, 'paper')
+    bad = copy.deepcopy(document)
+    _sim(bad)['profiles']['paper']['link_com_m'] = {'middle': [0.0, 0.0, 0.0]}
     with pytest.raises(ChugoError, match='link_com_m'):
-        sim_config_from_dict(bad, 'slope_mu04')
-    _sim(bad)['profiles']['slope_mu04']['link_com_m'] = {'rear': [0.0, 'x', 0.0]}
+        sim_config_from_dict(bad, 'paper')
+    _sim(bad)['profiles']['paper']['link_com_m'] = {'rear': [0.0, 'x', 0.0]}
     with pytest.raises(ChugoError, match='link_com_m.rear'):
-        sim_config_from_dict(bad, 'slope_mu04')
+        sim_config_from_dict(bad, 'paper')
     bad = copy.deepcopy(document)
     _sim(bad)['sensors']['channels']['tilt_1']['gain'] = 2.0
     with pytest.raises(ChugoError, match='tilt_1'):
+        sim_config_from_dict(bad)
+
+
+def test_perturbation_ranges_draws_and_streams():
+    """Uniform draws within the configured half-widths; zero ranges draw nothing."""
+    config = load_sim_config(profile='paper')
+    ranges = config.perturbation
+    assert (ranges.start_x_m, ranges.start_yaw_deg, ranges.friction_rel,
+            ranges.obstacle_x_m) == pytest.approx((0.01, 0.5, 0.03, 0.005))
+    draws = [draw_perturbation(ranges, seed) for seed in range(200)]
+    assert draw_perturbation(ranges, 7) == draws[7]                      # per seed, fixed
+    dx = np.array([d.start_dx_m for d in draws])
+    yaw = np.degrees([d.start_dyaw_rad for d in draws])
+    factor = np.array([d.friction_factor for d in draws])
+    obstacle = np.array([d.obstacle_dx_m for d in draws])
+    for values, half in ((dx, 0.01), (yaw, 0.5), (factor - 1.0, 0.03), (obstacle, 0.005)):
+        assert np.all(np.abs(values) <= half) and values.max() > 0.8 * half
+        assert values.min() < -0.8 * half
+    assert set(draws[3].as_dict()) == {'start_dx_m', 'start_dyaw_rad', 'friction_factor',
+                                       'obstacle_dx_m'}
+    assert draw_perturbation(config.unperturbed().perturbation, 3) == Perturbation()
+    # Applied: the same factor on both coefficients; the obstacle and the start move.
+    scenario = load_scenario('step')
+    moved_config, moved = draws[3].apply(config, scenario)
+    assert moved_config.wheel_mu_static == pytest.approx(0.4 * draws[3].friction_factor)
+    assert moved_config.wheel_mu_kinetic == pytest.approx(0.3 * draws[3].friction_factor)
+    assert moved.terrain.start_x_m == pytest.approx(scenario.terrain.start_x_m +
+                                                    draws[3].obstacle_dx_m)
+    assert moved.start_xy_m[0] == pytest.approx(scenario.start_xy_m[0] + draws[3].start_dx_m)
+    bad = yaml.safe_load((CONFIG / 'sim.yaml').read_text())
+    _sim(bad)['perturbation']['start_x_m'] = -0.01
+    with pytest.raises(ChugoError, match='perturbation: start_x_m'):
         sim_config_from_dict(bad)
 
 
@@ -239,7 +290,9 @@ def test_truth_at_rest_is_flat_and_readings_nominal(prototype):
         assert np.all(truth.contact)
         assert truth.normal_force_n.sum() == pytest.approx(21.6 * 9.81, rel=0.02)
         np.testing.assert_allclose(truth.configuration.as_array(), 0.0, atol=0.02)
-        np.testing.assert_allclose(truth.base_position_m, [0, 0, 0.066], atol=0.003)
+        dx = sim.perturbation.start_dx_m           # the seed's start perturbation
+        assert dx != 0.0 and sim.scenario.start_xy_m[0] == pytest.approx(dx)
+        np.testing.assert_allclose(truth.base_position_m, [dx, 0, 0.066], atol=0.003)
         np.testing.assert_allclose(sample.analog_v, 2.5, atol=0.06)
 
 

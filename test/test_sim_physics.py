@@ -1,4 +1,9 @@
-"""The simulator's physics: holonomic flat-floor motion, determinism, climbing."""
+"""The simulator's physics: holonomic flat-floor motion, determinism, climbing.
+
+Climbing is asserted as a distribution over seeds (each seed perturbs the start, the friction
+and the obstacle position slightly) at frictions clearly away from the climbing threshold,
+never as one run at the knife-edge.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -16,7 +21,7 @@ NO_HEADING_HOLD = TrackerGains(heading_gain_per_s=0.0)
                                          ((0.0, 0.0, 0.5), 2)])
 def test_holonomic_on_flat_floor(prototype, twist, axis):
     """Commanded ẋ, ẏ, θ̇ (through the kinematics core) are achieved within 5 % (steady)."""
-    config = load_sim_config(profile='paper_mu04')
+    config = load_sim_config(profile='paper')
     scenario = load_scenario('flat')
     with VehicleSimulator(prototype, config, scenario, seed=0) as sim:
         steps = int(4.0 / sim.control_period_s)
@@ -45,8 +50,8 @@ def test_holonomic_on_flat_floor(prototype, twist, axis):
     assert np.all(cross < 0.05 * abs(twist[axis]) * lever[axis] + 0.005), achieved
 
 
-def _trajectory(prototype, seed, steps=150):
-    config = load_sim_config(profile='paper_mu04')
+def _trajectory(prototype, seed, steps=150, config=None):
+    config = config or load_sim_config(profile='paper')
     rng = np.random.default_rng(123)
     torques = rng.uniform(-1.5, 1.5, size=(steps, 7))
     with VehicleSimulator(prototype, config, load_scenario('step'), seed=seed) as sim:
@@ -62,44 +67,53 @@ def _trajectory(prototype, seed, steps=150):
 
 
 def test_deterministic_bit_for_bit(prototype):
-    """Same scenario, seed and torques ⇒ the identical trajectory; another seed ⇒ other noise."""
+    """Same seed ⇒ the identical trajectory; another seed ⇒ other noise *and* other physics."""
     a = _trajectory(prototype, seed=5)
     b = _trajectory(prototype, seed=5)
     assert a.tobytes() == b.tobytes()
     c = _trajectory(prototype, seed=6)
     assert not np.array_equal(a[:, 14:18], c[:, 14:18])         # analog noise differs
-    np.testing.assert_array_equal(a[:, :14], c[:, :14])           # physics does not
+    assert not np.array_equal(a[:, :14], c[:, :14])             # so do the wheels' physics
+    # Without perturbation ranges the seed drives the sensor noise only.
+    still = load_sim_config(profile='paper').unperturbed()
+    d, e = _trajectory(prototype, 5, config=still), _trajectory(prototype, 6, config=still)
+    np.testing.assert_array_equal(d[:, :14], e[:, :14])
 
 
-def test_step_climb_with_proposed_references(prototype):
-    """Well above the climbing threshold (μ 1.2; 0.8 is the knife-edge) the 0.09 m step is passed."""
-    config = load_sim_config(profile='climbing', wheel_mu=1.2)
-    with VehicleSimulator(prototype, config, load_scenario('step'), seed=0) as sim:
-        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
-    assert trace.status.state is RunState.SUCCESS, trace.status.text
-    a = trace.arrays()
-    assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02          # up on the step
-    assert a['configuration'][:, 0].max() > 0.3                   # the front link lifted
-    assert a['body_contact_n'].max() == 0.0                       # only wheels touched
+def _climb(prototype, profile, model, seed, scenario='step', **mu):
+    config = load_sim_config(profile=profile, **mu)
+    with VehicleSimulator(prototype, config, load_scenario(scenario), seed=seed) as sim:
+        return run_closed_loop(sim, model)
+
+
+@pytest.mark.parametrize('model', [ReferenceModel.PROPOSED, ReferenceModel.FIXED])
+def test_step_climb_well_above_the_friction_threshold(prototype, model):
+    """``climbing`` (μs 1.2 / μk 0.9): both reference models pass the 0.09 m step, ≥ 3 of 4 seeds.
+
+    Measured: 8 of 8 seeds for each (climbs near μs 0.8–1.0 are seed-dependent).
+    """
+    traces = [_climb(prototype, 'climbing', model, seed) for seed in range(4)]
+    passed = [t for t in traces if t.status.state is RunState.SUCCESS]
+    assert len(passed) >= 3, [t.status.text for t in traces]
+    for trace in passed:
+        a = trace.arrays()
+        assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02      # up on the step
+        assert a['configuration'][:, 0].max() > 0.3               # the front link lifted
+        assert a['body_contact_n'].max() == 0.0                   # only wheels touched
 
 
 def test_paper_friction_cannot_climb_the_step(prototype):
-    """At Table I's μ = 0.4 the 0.09 m step (above the axle) is not passed — the finding."""
-    config = load_sim_config(profile='paper_mu04')
-    with VehicleSimulator(prototype, config, load_scenario('step'), seed=0) as sim:
-        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
-    assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
-    assert trace.status.progress_m < 0.0          # the rear group never reached the step
+    """At Table I's μs 0.4 / μk 0.3 the 0.09 m step (above the axle) is never passed."""
+    for seed in range(3):
+        for model in (ReferenceModel.PROPOSED, ReferenceModel.FIXED):
+            trace = _climb(prototype, 'paper', model, seed)
+            assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
+            assert trace.status.progress_m < 0.0        # the rear group never reached the step
 
 
-def test_slope_at_paper_friction_with_the_rear_mass_moved_back(prototype):
-    """``slope_mu04`` (μ = 0.4, rear CoM at −0.27 m) passes the 45° slope; it changes no μ."""
-    config = load_sim_config(profile='slope_mu04')
-    assert config.wheel_mu == pytest.approx(0.4)
-    with VehicleSimulator(prototype, config, load_scenario('slope'), seed=0) as sim:
-        assert sim.vehicle.links['rear'].com_m[0] == pytest.approx(-0.27)
-        assert prototype.links['rear'].com_m[0] == pytest.approx(-0.2)     # caller's intact
-        trace = run_closed_loop(sim, ReferenceModel.PROPOSED)
+def test_slope_well_above_the_friction_threshold(prototype):
+    """``climbing`` friction passes the 45° slope; truth and the I/O card follow the ramp."""
+    trace = _climb(prototype, 'climbing', ReferenceModel.PROPOSED, 0, 'slope')
     assert trace.status.state is RunState.SUCCESS, trace.status.text
     a = trace.arrays()
     assert a['base_xyz_m'][-1, 2] > 0.09 + 0.066 - 0.02

@@ -46,12 +46,18 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--controller', default='proposed', choices=CONTROLLERS,
                         help='reference model of the reference_generator')
     parser.add_argument('--record', metavar='DIR', help='record a bag into DIR')
-    parser.add_argument('--seed', type=int, default=0, help='sensor-noise seed')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the sensor noise and the physical perturbations')
     parser.add_argument('--angle', type=float, metavar='DEG',
                         help='slope angle (slope only; default 45)')
     parser.add_argument('--height', type=float, metavar='M',
                         help='step or slope height (default 0.09)')
     parser.add_argument('--profile', help='physics profile of config/sim.yaml')
+    parser.add_argument('--mu-static', type=float, metavar='MU',
+                        help="wheel static friction (default: the profile's)")
+    parser.add_argument('--mu-kinetic', type=float, metavar='MU',
+                        help="wheel kinetic friction (default: the profile's, or its ratio to "
+                        'static times --mu-static)')
     parser.add_argument('--realtime', action='store_true',
                         help='hardware-like timing instead of lockstep')
     parser.add_argument('--no-cmd-vel', action='store_true',
@@ -98,6 +104,13 @@ def _validate(args, scenarios) -> None:
         raise ChugoError(f'--seed must be >= 0, got {args.seed}')
     if args.timeout <= 0.0:
         raise ChugoError('--timeout must be > 0')
+    for flag, value in (('--mu-static', args.mu_static), ('--mu-kinetic', args.mu_kinetic)):
+        if value is not None and not 0.0 < value <= 5.0:
+            raise ChugoError(f'{flag} must be in (0, 5], got {value}')
+    if args.mu_static is not None and args.mu_kinetic is not None and \
+            args.mu_kinetic > args.mu_static:
+        raise ChugoError(f'--mu-kinetic ({args.mu_kinetic}) must not exceed --mu-static '
+                         f'({args.mu_static})')
     if not 0.0 <= args.heading_gain <= 50.0:
         raise ChugoError(f'--heading-gain must be in [0, 50] 1/s, got {args.heading_gain}')
 
@@ -199,6 +212,10 @@ def _sim_args(args) -> list[str]:
         overrides.append(f'{key}:={args.height!r}')
     if args.angle is not None:
         overrides.append(f'slope_angle_deg:={args.angle!r}')
+    if args.mu_static is not None:
+        overrides.append(f'wheel_mu_static:={args.mu_static!r}')
+    if args.mu_kinetic is not None:
+        overrides.append(f'wheel_mu_kinetic:={args.mu_kinetic!r}')
     if not args.no_cmd_vel:  # lockstep waits for our driver's stamped commands too
         overrides.append(f'lockstep_cmd_period_s:={CMD_VEL_SIM_PERIOD_NS / 1e9!r}')
     # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node

@@ -34,7 +34,7 @@ class SimNodeParams:
     """The node's validated parameters."""
 
     scenario: str = 'step'
-    profile: str = 'paper_mu04'
+    profile: str = 'paper'
     mode: str = 'lockstep'
     seed: int = 0
     control_rate_hz: float = 100.0
@@ -49,7 +49,8 @@ class SimNodeParams:
     slope_angle_deg: float | None = None
     slope_height_m: float | None = None
     wheel_model: str | None = None
-    wheel_mu: float | None = None
+    wheel_mu_static: float | None = None
+    wheel_mu_kinetic: float | None = None
     gui: bool = False
     exit_on_end: bool = True
     sim_config_file: str | None = None
@@ -59,9 +60,11 @@ class SimNodeParams:
 # name: (default, description, (min, max) or None)
 PARAMETERS = {
     'scenario': ('step', 'scenario name in config/scenarios.yaml (flat, slope, step)', None),
-    'profile': ('paper_mu04', 'physics profile in config/sim.yaml (paper_mu04, climbing)', None),
+    'profile': ('paper', 'physics profile in config/sim.yaml (paper, calibrated, climbing)',
+                None),
     'mode': ('lockstep', 'lockstep (step on the stamped answer) or realtime', None),
-    'seed': (0, 'seed of the sensor-noise generator', (0, 2 ** 31 - 1)),
+    'seed': (0, 'seed of the sensor noise and of the physical perturbations',
+             (0, 2 ** 31 - 1)),
     'control_rate_hz': (100.0, 'control (sample) rate [Hz]', (1.0, 1000.0)),
     'physics_rate_hz': (300.0, 'physics rate [Hz], an integer multiple of the control rate',
                         (1.0, 10000.0)),
@@ -88,7 +91,11 @@ PARAMETERS = {
                        (-1.0, 1.0)),
     'wheel_model': ('', 'wheel collision model override (sphere, cylinder); empty = profile',
                     None),
-    'wheel_mu': (-1.0, 'wheel friction override; < 0 keeps the profile value', (-1.0, 5.0)),
+    'wheel_mu_static': (-1.0, 'wheel static friction override; < 0 keeps the profile value',
+                        (-1.0, 5.0)),
+    'wheel_mu_kinetic': (-1.0, 'wheel kinetic friction override; < 0 keeps the profile value '
+                         '(or its ratio to static, if only the static one is given)',
+                         (-1.0, 5.0)),
     'gui': (False, 'open a PyBullet window (needs a display)', None),
     'exit_on_end': (True, 'shut down (exit 0) once the scenario has ended', None),
     'sim_config_file': ('', 'path of sim.yaml; empty = the installed config', None),
@@ -104,7 +111,7 @@ def validate(raw: dict) -> SimNodeParams:
 
     for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s', 'graph_wait_s',
                  'step_height_m', 'lockstep_cmd_period_s',
-                 'slope_angle_deg', 'slope_height_m', 'wheel_mu'):
+                 'slope_angle_deg', 'slope_height_m', 'wheel_mu_static', 'wheel_mu_kinetic'):
         value = raw[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                 not math.isfinite(value):
@@ -133,7 +140,9 @@ def validate(raw: dict) -> SimNodeParams:
         lockstep_cmd_period_s=float(raw['lockstep_cmd_period_s']),
         step_height_m=optional('step_height_m'), slope_angle_deg=optional('slope_angle_deg'),
         slope_height_m=optional('slope_height_m'),
-        wheel_model=str(raw['wheel_model']).strip() or None, wheel_mu=optional('wheel_mu'),
+        wheel_model=str(raw['wheel_model']).strip() or None,
+        wheel_mu_static=optional('wheel_mu_static'),
+        wheel_mu_kinetic=optional('wheel_mu_kinetic'),
         gui=bool(raw['gui']), exit_on_end=bool(raw['exit_on_end']),
         sim_config_file=str(raw['sim_config_file']).strip() or None,
         scenarios_file=str(raw['scenarios_file']).strip() or None)
@@ -150,9 +159,9 @@ def build_simulator(params: SimNodeParams):
                  'control_rate_hz': params.control_rate_hz}
     if params.wheel_model is not None:
         overrides['wheel_model'] = params.wheel_model
-    if params.wheel_mu is not None:
-        overrides['wheel_mu'] = params.wheel_mu
-    config = load_sim_config(params.sim_config_file, params.profile, **overrides)
+    config = load_sim_config(params.sim_config_file, params.profile,
+                             mu_static=params.wheel_mu_static,
+                             mu_kinetic=params.wheel_mu_kinetic, **overrides)
     scenario = load_scenario(params.scenario, params.scenarios_file,
                              step_height_m=params.step_height_m,
                              slope_angle_deg=params.slope_angle_deg,

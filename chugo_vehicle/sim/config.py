@@ -18,6 +18,7 @@ import yaml
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.vehicle import LINKS, VehicleDescription
+from chugo_vehicle.sim.friction import FrictionPair
 from chugo_vehicle.sim.urdf import WHEEL_MODELS
 
 SENSOR_CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
@@ -117,23 +118,53 @@ def sensor_config_from_dict(raw: Any, where: str = 'simulator.sensors') -> Senso
     return SensorConfig(channels=channels, v_min=v_min, v_max=v_max, bits=bits)
 
 
+# ---------------------------------------------------------------------------- perturbation
+@dataclass(frozen=True)
+class PerturbationRanges:
+    """Half-widths of the uniform physical perturbations a seed draws (all 0 = none)."""
+
+    start_x_m: float = 0.0          # start position along x
+    start_yaw_deg: float = 0.0      # start heading
+    friction_rel: float = 0.0       # one relative factor on both μs and μk (keeps μk/μs)
+    obstacle_x_m: float = 0.0       # terrain start_x_m (where the step or slope begins)
+
+    @property
+    def zero(self) -> bool:
+        """Return True if no perturbation is drawn."""
+        return not any((self.start_x_m, self.start_yaw_deg, self.friction_rel,
+                        self.obstacle_x_m))
+
+
+def perturbation_from_dict(raw: Any, where: str = 'simulator.perturbation'
+                           ) -> PerturbationRanges:
+    """Validate the ``perturbation`` section (every value a half-width >= 0)."""
+    names = set(PerturbationRanges.__dataclass_fields__)
+    raw = _keys(raw or {}, where, names)
+    values = {k: _num(raw, k, where, nonnegative=True) for k in raw}
+    if values.get('friction_rel', 0.0) >= 0.5:
+        raise _fail(where, 'friction_rel', f'must be < 0.5, got {values["friction_rel"]}')
+    return PerturbationRanges(**values)
+
+
 # ---------------------------------------------------------------------------- physics
 @dataclass(frozen=True)
 class SimConfig:
     """Physics, friction and sensor settings of one simulator profile.
 
     Friction: Bullet has one Coulomb coefficient per body and multiplies the two bodies'
-    values; the terrain carries ``ground_mu`` (1.0) so the wheel–ground coefficient is
-    ``wheel_mu``. There is no separate static/dynamic friction (Table I's 0.4 / 0.3): the
-    bound μN applies both when sticking and sliding; ``paper_mu04`` uses the static value.
+    values; the terrain carries ``ground_mu`` (1.0) so the wheel–ground coefficient is the
+    wheel's. Each wheel contact uses ``wheel_mu_static`` while it sticks and
+    ``wheel_mu_kinetic`` while it slides (:mod:`chugo_vehicle.sim.friction`, switched every
+    physics step); ``paper`` is Table I's 0.4 / 0.3.
     """
 
-    profile: str = 'paper_mu04'
+    profile: str = 'paper'
     physics_rate_hz: float = 300.0
     control_rate_hz: float = 100.0
     solver_iterations: int = 50
     wheel_model: str = 'rounded'
-    wheel_mu: float = 0.4
+    wheel_mu_static: float = 0.4
+    wheel_mu_kinetic: float = 0.3
     ground_mu: float = 1.0
     body_mu: float = 0.5
     contact_stiffness_n_per_m: float = 1.0e5
@@ -143,6 +174,32 @@ class SimConfig:
     link_com_m: tuple = ()      # ((link, (x, y, z)), ...): a profile's centre-of-mass changes
     sensors: SensorConfig = field(default_factory=lambda: SensorConfig(
         channels={name: SensorChannel() for name in SENSOR_CHANNELS}))
+    perturbation: PerturbationRanges = field(default_factory=lambda: PerturbationRanges())
+
+    @property
+    def wheel_mu(self) -> float:
+        """Return the static wheel friction (the single value of older profiles)."""
+        return self.wheel_mu_static
+
+    @property
+    def friction(self) -> FrictionPair:
+        """Return the wheels' (μs, μk)."""
+        return FrictionPair(self.wheel_mu_static, self.wheel_mu_kinetic)
+
+    def with_friction(self, mu_static: float, mu_kinetic: float | None = None) -> 'SimConfig':
+        """Return a copy with other wheel friction coefficients.
+
+        :param mu_kinetic: ``None`` keeps this profile's ratio μk/μs.
+        :raises ChugoError: unless 0 < μk ≤ μs (finite).
+        """
+        if mu_kinetic is None:
+            mu_kinetic = float(mu_static) * self.wheel_mu_kinetic / self.wheel_mu_static
+        pair = FrictionPair(float(mu_static), float(mu_kinetic))
+        return replace(self, wheel_mu_static=pair.mu_static, wheel_mu_kinetic=pair.mu_kinetic)
+
+    def unperturbed(self) -> 'SimConfig':
+        """Return a copy whose seeds draw no physical perturbation (sensor noise only)."""
+        return replace(self, perturbation=PerturbationRanges())
 
     def apply_to(self, vehicle: VehicleDescription) -> VehicleDescription:
         """Return the vehicle with this profile's geometry changes (unchanged if none)."""
@@ -165,8 +222,8 @@ class SimConfig:
 
 
 _PHYSICS_KEYS = {'physics_rate_hz', 'control_rate_hz', 'solver_iterations', 'wheel_model',
-
-                 'wheel_mu', 'ground_mu', 'body_mu', 'contact_stiffness_n_per_m',
+                 'wheel_mu_static', 'wheel_mu_kinetic', 'ground_mu', 'body_mu',
+                 'contact_stiffness_n_per_m',
                  'contact_damping_n_s_per_m', 'gravity_mps2', 'settle_s'}
 
 
@@ -209,41 +266,69 @@ def check_rates(config: SimConfig, where: str = 'simulator') -> SimConfig:
     return config
 
 
-def sim_config_from_dict(document: Any, profile: str | None = None, **overrides) -> SimConfig:
+def sim_config_from_dict(document: Any, profile: str | None = None,
+                         mu_static: float | None = None, mu_kinetic: float | None = None,
+                         **overrides) -> SimConfig:
     """Build the :class:`SimConfig` of a profile from a parsed ``sim.yaml``.
 
-    :param profile: profile name; ``None`` takes ``vehicle_sim.ros__parameters.profile``.
-    :param overrides: physics keys to override last (e.g. ``wheel_mu=0.6``).
+    :param profile: profile name (or an alias under ``profile_aliases``); ``None`` takes
+        ``vehicle_sim.ros__parameters.profile``.
+    :param mu_static: wheel static friction override; ``None`` keeps the profile's.
+    :param mu_kinetic: wheel kinetic friction override; ``None`` keeps the profile's, or,
+        when only ``mu_static`` is given, the profile's ratio μk/μs times it.
+    :param overrides: physics keys to override last (e.g. ``wheel_model='sphere'``).
     """
     top = _keys(document, 'sim.yaml', {'vehicle_sim'}, {'vehicle_sim'})
     node = _keys(top['vehicle_sim'], 'vehicle_sim', {'ros__parameters'}, {'ros__parameters'})
     params = node['ros__parameters']
     if not isinstance(params, Mapping) or 'simulator' not in params:
         raise ChugoError('sim.yaml: vehicle_sim.ros__parameters.simulator: missing')
-    sim = _keys(params['simulator'], 'simulator', {'physics', 'profiles', 'sensors'},
+    sim = _keys(params['simulator'], 'simulator',
+                {'physics', 'profiles', 'profile_aliases', 'perturbation', 'sensors'},
                 {'physics', 'profiles', 'sensors'})
     if profile is None:
-        profile = params.get('profile', 'paper_mu04')
+        profile = params.get('profile', 'paper')
     profiles = _keys(sim['profiles'], 'simulator.profiles', set(sim['profiles'] or {}))
-    if profile not in profiles:
+    aliases = _keys(sim.get('profile_aliases') or {}, 'simulator.profile_aliases',
+                    set(sim.get('profile_aliases') or {}))
+    name = aliases.get(profile, profile)
+    if name not in profiles:
         raise ChugoError(f'sim.yaml: unknown profile {profile!r} (have '
-                         f'{", ".join(sorted(profiles))})')
-    config = SimConfig(profile=profile,
-                       sensors=sensor_config_from_dict(sim['sensors']))
+                         f'{", ".join(sorted(set(profiles) | set(aliases)))})')
+    config = SimConfig(profile=name, sensors=sensor_config_from_dict(sim['sensors']),
+                       perturbation=perturbation_from_dict(sim.get('perturbation')))
     config = _physics(sim['physics'], 'simulator.physics', config)
-    config = _physics(profiles[profile] or {}, f'simulator.profiles.{profile}', config)
+    config = _physics(profiles[name] or {}, f'simulator.profiles.{name}', config)
     if overrides:
         config = _physics(overrides, 'overrides', config)
+    where = f'simulator.profiles.{name}'
+    for key, value in (('mu_static', mu_static), ('mu_kinetic', mu_kinetic)):
+        if value is not None:
+            _num({key: value}, key, 'overrides', positive=True)
+    try:
+        config.friction
+        if mu_static is not None:
+            config = config.with_friction(mu_static, mu_kinetic)
+        elif mu_kinetic is not None:
+            config = config.with_friction(config.wheel_mu_static, mu_kinetic)
+    except ChugoError as exc:
+        raise ChugoError(f'{where}: {exc}') from None
     return check_rates(config)
 
 
 def load_sim_config(path: str | Path | None = None, profile: str | None = None,
+                    mu_static: float | None = None, mu_kinetic: float | None = None,
                     **overrides) -> SimConfig:
-    """Load ``config/sim.yaml`` (or ``path``) and return one profile's :class:`SimConfig`."""
+    """Load ``config/sim.yaml`` (or ``path``) and return one profile's :class:`SimConfig`.
+
+    ``mu_static`` / ``mu_kinetic`` override the wheel friction as in
+    :func:`sim_config_from_dict`.
+    """
     if path is None:
         from chugo_vehicle.paths import config_path
         path = config_path('sim.yaml')
-    return sim_config_from_dict(_read_yaml(path, 'sim config'), profile, **overrides)
+    return sim_config_from_dict(_read_yaml(path, 'sim config'), profile, mu_static, mu_kinetic,
+                                **overrides)
 
 
 def profile_names(path: str | Path | None = None) -> tuple[str, ...]:

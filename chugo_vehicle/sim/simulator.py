@@ -2,7 +2,7 @@
 
 Usage (in-process, no ROS)::
 
-    sim = VehicleSimulator(vehicle, load_sim_config(profile='paper_mu04'),
+    sim = VehicleSimulator(vehicle, load_sim_config(profile='paper'),
                            load_scenario('step'), seed=0)
     sample = sim.sample()                # t = 0
     while sim.status.state is RunState.RUNNING:
@@ -16,9 +16,13 @@ like a motor driver between two commands). Sample times are exact integers of na
 (``stamp_ns = k · control_period_ns``), so stamps can be matched exactly.
 
 Determinism: one private Bullet client per instance, fixed step, fixed solver iterations,
-deterministic overlapping pairs, and one seeded ``numpy.random.Generator`` for sensor noise,
-drawn once per sample: the same vehicle, config, scenario, seed and torques give a
-bit-identical trajectory.
+deterministic overlapping pairs, one seeded ``numpy.random.Generator`` for sensor noise,
+drawn once per sample, and an independent one for the start's physical perturbations
+(:mod:`chugo_vehicle.sim.perturbation`): the same vehicle, config, scenario, seed and torques
+give a bit-identical trajectory; another seed gives other noise and other physics.
+
+Friction: every physics step each wheel contact gets μs while it sticks and μk while it
+slides (:mod:`chugo_vehicle.sim.friction`).
 
 Conventions (``docs/interfaces.md``): wheel vectors in the description's order; positive
 wheel torque/velocity pushes along ``sign · drive``; θa = joint 1 (nose-up positive), θb the
@@ -41,6 +45,8 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 from chugo_vehicle.sim.config import Scenario, SimConfig
+from chugo_vehicle.sim.friction import contact_slip_speeds, StaticKineticFriction
+from chugo_vehicle.sim.perturbation import draw_perturbation
 from chugo_vehicle.sim.sensors import SensorModel
 from chugo_vehicle.sim.terrain import build_terrain, ground_height_m
 from chugo_vehicle.sim.urdf import vehicle_urdf
@@ -135,7 +141,8 @@ class VehicleSimulator:
         the profile's ``link_com_m`` changes; :attr:`vehicle` is the description simulated).
     :param config: physics/friction/sensor profile (:func:`load_sim_config`).
     :param scenario: terrain, start pose and end conditions (:func:`load_scenario`).
-    :param seed: seed of the sensor-noise generator.
+    :param seed: seed of the sensor noise and of the physical perturbations
+        (:mod:`chugo_vehicle.sim.perturbation`; two independent streams).
     :param gui: open a PyBullet window (falls back to headless when no display exists;
         :attr:`gui` tells which).
     """
@@ -147,8 +154,13 @@ class VehicleSimulator:
         vehicle = config.apply_to(vehicle)     # a profile may move centres of mass
         self.vehicle = vehicle
         self.config = config
-        self.scenario = scenario
         self.seed = int(seed)
+        #: What the seed drew (config/sim.yaml ``perturbation``); :attr:`scenario` and
+        #: :attr:`friction` are the perturbed ones, :attr:`config` the nominal profile.
+        self.perturbation = draw_perturbation(config.perturbation, self.seed)
+        perturbed, scenario = self.perturbation.apply(config, scenario)
+        self.scenario = scenario
+        self.friction = perturbed.friction
         self.wheel_names = vehicle.wheel_names
         self.analog_names = SensorModel.names
         self.torque_limit_nm = vehicle.motor.torque_limit_nm
@@ -201,8 +213,11 @@ class VehicleSimulator:
         for link in [-1] + all_joints:
             p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0,
                              jointDamping=0.0, lateralFriction=cfg.body_mu, restitution=0.0)
+        self._wheel_friction = StaticKineticFriction(self.friction, self._n)
+        self._wheel_index = {link: i for i, link in enumerate(self._wheel_joints)}
+        self._wheel_mu = self._wheel_friction.mu
         for link in self._wheel_joints:
-            p.changeDynamics(body, link, lateralFriction=cfg.wheel_mu,
+            p.changeDynamics(body, link, lateralFriction=self.friction.mu_static,
                              anisotropicFriction=[1.0, 0.0, 1.0],
                              rollingFriction=0.0, spinningFriction=0.0,
                              contactStiffness=cfg.contact_stiffness_n_per_m,
@@ -224,10 +239,33 @@ class VehicleSimulator:
             self._physics_step()
 
     def _physics_step(self):
-        p = self._client
-        p.setJointMotorControlArray(self._body, self._wheel_joints, p.TORQUE_CONTROL,
+        p, body = self._client, self._body
+        self._update_friction()
+        p.setJointMotorControlArray(body, self._wheel_joints, p.TORQUE_CONTROL,
                                     forces=self._torque.tolist())
         p.stepSimulation()
+
+    def _update_friction(self):
+        """Set each wheel's μ for the next step from its contact slip (static / kinetic)."""
+        p, body = self._client, self._body
+        links = p.getLinkStates(body, self._wheel_joints, computeLinkVelocity=1)
+        axles = np.array([_rotation(s[1])[:, 1] for s in links])
+        contacts = [c for c in p.getContactPoints(bodyA=body) if c[2] != body]
+        slip, contact = contact_slip_speeds(contacts, self._wheel_index, links, axles)
+        mu = self._wheel_friction.update(slip, contact)
+        for i in np.flatnonzero(mu != self._wheel_mu):     # only the contacts that switched
+            p.changeDynamics(body, self._wheel_joints[i], lateralFriction=float(mu[i]))
+        self._wheel_mu = mu
+
+    @property
+    def wheel_sliding(self) -> np.ndarray:
+        """Return which wheel contacts slide (kinetic friction) in the current step."""
+        return self._wheel_friction.sliding.copy()
+
+    @property
+    def wheel_mu(self) -> np.ndarray:
+        """Return each wheel's current Coulomb coefficient (μs sticking, μk sliding)."""
+        return self._wheel_mu.copy()
 
     # ------------------------------------------------------------------ public API
     @property
