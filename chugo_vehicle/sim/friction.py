@@ -17,6 +17,7 @@ move along the axle without slip, so that component is no friction slip.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -79,31 +80,48 @@ def contact_slip_speeds(contacts, link_index: dict, link_states, axles) -> tuple
     :param link_index: Bullet link index → wheel position in the result.
     :param link_states: ``getLinkStates(..., computeLinkVelocity=1)`` of the wheel links, in
         wheel order ([0] CoM position, [6] linear, [7] angular velocity, world frame).
-    :param axles: (n, 3) unit axle directions (world), or ``None`` for the full tangential
-        slip (a body without rollers).
+    :param axles: per wheel the unit axle direction (world, 3 floats), or ``None`` for the
+        full tangential slip (a body without rollers).
+
     Each wheel's slip is the force-weighted mean over its contact points of the material
-    point's velocity along the drive direction ``axle × normal``.
+    point's velocity along the drive direction ``axle × normal``. Plain float arithmetic:
+    this runs every physics step on a handful of contacts, where numpy's per-call overhead
+    would cost more than Bullet's step itself.
     """
     n = len(link_states)
-    weighted = np.zeros(n)
-    force = np.zeros(n)
+    weighted = [0.0] * n
+    force = [0.0] * n
     for c in contacts:
         i = link_index.get(c[3])
-        if i is None or c[9] <= 0.0:
+        f = c[9]
+        if i is None or f <= 0.0:
             continue
         state = link_states[i]
-        normal = np.asarray(c[7])
-        offset = np.asarray(c[5]) - np.asarray(state[0])
-        v = np.asarray(state[6]) + np.cross(state[7], offset)
-        v_t = v - (v @ normal) * normal
+        (px, py, pz), (cx, cy, cz) = c[5], state[0]
+        (vx, vy, vz), (wx, wy, wz) = state[6], state[7]
+        ox, oy, oz = px - cx, py - cy, pz - cz
+        vx, vy, vz = vx + wy * oz - wz * oy, vy + wz * ox - wx * oz, vz + wx * oy - wy * ox
+        nx, ny, nz = c[7]
+        vn = vx * nx + vy * ny + vz * nz
+        tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
         if axles is None:
-            slip = float(np.linalg.norm(v_t))
+            slip = math.sqrt(tx * tx + ty * ty + tz * tz)
         else:
-            drive = np.cross(axles[i], normal)
-            norm = np.linalg.norm(drive)
-            slip = abs(float(v_t @ drive)) / norm if norm > 1e-9 else 0.0
-        weighted[i] += c[9] * slip
-        force[i] += c[9]
-    contact = force > 0.0
-    slip = np.divide(weighted, force, out=np.zeros(n), where=contact)
+            ax, ay, az = axles[i]
+            dx, dy, dz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx
+            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+            slip = abs(tx * dx + ty * dy + tz * dz) / norm if norm > 1e-9 else 0.0
+        weighted[i] += f * slip
+        force[i] += f
+    contact = np.array(force) > 0.0
+    slip = np.array([w / f if f > 0.0 else 0.0 for w, f in zip(weighted, force)])
     return slip, contact
+
+
+def axle_directions(link_states) -> list:
+    """Return each wheel link's local y axis (its axle) in the world, from its quaternion."""
+    out = []
+    for state in link_states:
+        x, y, z, w = state[1]
+        out.append((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)))
+    return out

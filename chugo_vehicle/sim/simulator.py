@@ -45,7 +45,8 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 from chugo_vehicle.sim.config import Scenario, SimConfig
-from chugo_vehicle.sim.friction import contact_slip_speeds, StaticKineticFriction
+from chugo_vehicle.sim.friction import (axle_directions, contact_slip_speeds,
+                                        StaticKineticFriction)
 from chugo_vehicle.sim.perturbation import draw_perturbation
 from chugo_vehicle.sim.sensors import SensorModel
 from chugo_vehicle.sim.terrain import build_terrain, ground_height_m
@@ -249,7 +250,7 @@ class VehicleSimulator:
         """Set each wheel's μ for the next step from its contact slip (static / kinetic)."""
         p, body = self._client, self._body
         links = p.getLinkStates(body, self._wheel_joints, computeLinkVelocity=1)
-        axles = np.array([_rotation(s[1])[:, 1] for s in links])
+        axles = axle_directions(links)
         contacts = [c for c in p.getContactPoints(bodyA=body) if c[2] != body]
         slip, contact = contact_slip_speeds(contacts, self._wheel_index, links, axles)
         mu = self._wheel_friction.update(slip, contact)
