@@ -150,12 +150,13 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
         p.setJointMotorControlArray(body, sim._wheel_joints, p.VELOCITY_CONTROL,
                                     targetVelocities=[0.0] * 7, forces=[50.0] * 7)
         x_wheels = [w.drives_x for w in sim.vehicle.wheels]
-        target, gain = 0.2, 3000.0          # N per m/s
-        rows = []
+        target, gain, integral_gain = 0.2, 3000.0, 30000.0      # N per m/s, N per m
+        rows, integral = [], 0.0
         for k in range(int(2.0 * RATE_HZ)):
             com = p.getBasePositionAndOrientation(body)[0]
             vx = p.getBaseVelocity(body)[0][0]
-            force = gain * (target - vx)
+            integral += (target - vx) / RATE_HZ
+            force = gain * (target - vx) + integral_gain * integral
             p.applyExternalForce(body, -1, [force, 0.0, 0.0], com, p.WORLD_FRAME)
             sim._physics_step()
             if k > RATE_HZ:                 # the second second: steady dragging
@@ -165,5 +166,5 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
         assert sim.wheel_sliding[np.array(x_wheels)].all()
         np.testing.assert_array_equal(sim.wheel_mu[np.array(x_wheels)], config.wheel_mu_kinetic)
     vx, force, load = np.array(rows).T
-    assert np.all(np.abs(vx - target) < 0.02)
+    assert np.all(np.abs(vx - target) < 0.01)
     assert force.mean() == pytest.approx(config.wheel_mu_kinetic * load.mean(), rel=0.05)
