@@ -80,7 +80,9 @@ def main(argv=None) -> int:
     (RESULTS / 'sim_climb.json').write_text(json.dumps(result, indent=2) + '\n')
     lines = ['# Climbing over seeds (harness, true configuration)', '',
              f'{args.seeds} seeds per cell (start x ±10 mm, yaw ±0.5°, friction ±3 %, '
-             'obstacle ±5 mm); step 0.09 m, slope 45° 0.09 m; the harness gains of the day.', '',
+             'obstacle ±5 mm); step 0.09 m, slope 45° 0.09 m; the harness gains of the day. '
+             'Rows after the profiles: the friction sweep (profile paper, μs and μk '
+             'overridden).', '',
              '| scenario | profile | μs / μk | reference | success | median t [s] | '
              'failures |', '|---|---|---|---|---|---|---|']
     for row in profiles + sweep:
