@@ -168,3 +168,25 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
     vx, force, load = np.array(rows).T
     assert np.all(np.abs(vx - target) < 0.01)
     assert force.mean() == pytest.approx(config.wheel_mu_kinetic * load.mean(), rel=0.05)
+
+
+def test_node_friction_parameters_reach_the_simulator():
+    """``wheel_mu_static`` / ``wheel_mu_kinetic`` (< 0 = the profile's) build the simulator."""
+    from chugo_vehicle.nodes.vehicle_sim import build_simulator, PARAMETERS, validate
+    raw = {name: spec[0] for name, spec in PARAMETERS.items()}
+    params = validate(raw)
+    assert params.wheel_mu_static is None and params.wheel_mu_kinetic is None
+    raw.update(scenario='flat', profile='calibrated', wheel_mu_static=0.8)
+    params = validate(raw)
+    assert (params.wheel_mu_static, params.wheel_mu_kinetic) == (0.8, None)
+    sim = build_simulator(params)
+    try:
+        nominal = (sim.config.wheel_mu_static, sim.config.wheel_mu_kinetic)
+        assert nominal == pytest.approx((0.8, 0.6))        # calibrated's ratio 0.75
+        factor = sim.perturbation.friction_factor
+        assert sim.friction.mu_static == pytest.approx(0.8 * factor)
+    finally:
+        sim.close()
+    raw.update(wheel_mu_kinetic=0.9)
+    with pytest.raises(ChugoError, match='mu_kinetic'):
+        build_simulator(validate(raw))
