@@ -76,8 +76,8 @@ def add_parser(subparsers) -> None:
                         help='comma-separated reference models')
     parser.add_argument('--profile', default='climbing',
                         help='simulator friction/geometry profile of config/sim.yaml '
-                        '(default climbing: mu_s 1.2 / mu_k 0.9, clearly above the step-'
-                        'climbing threshold; docs/vehicle_model.md)')
+                        '(default climbing: mu 0.8, the smallest at which the model climbs '
+                        'the 0.09 m step; docs/vehicle_model.md)')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-sweep', action='store_true', help='skip the step-height sweep')
     parser.add_argument('--sweep-modes', default='fixed,proposed',
