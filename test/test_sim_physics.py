@@ -108,7 +108,10 @@ def test_paper_friction_cannot_climb_the_step(prototype):
         for model in (ReferenceModel.PROPOSED, ReferenceModel.FIXED):
             trace = _climb(prototype, 'paper', model, seed)
             assert trace.status.state in (RunState.FAILURE, RunState.TIMEOUT)
-            assert trace.status.progress_m < 0.0        # the rear group never reached the step
+            # Never up on the step. (Not ``progress < 0``: wedged at the face with the heading
+            # held, the vehicle may slide sideways past the step's end, which moves its x but
+            # climbs nothing.)
+            assert trace.arrays()['base_xyz_m'][:, 2].max() < 0.09 * 0.5 + 0.066
 
 
 def test_slope_well_above_the_friction_threshold(prototype):
