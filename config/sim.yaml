@@ -51,6 +51,12 @@ vehicle_sim:
           description: friction well above the step-climbing threshold, for functional tests and examples
           wheel_mu_static: 1.2
           wheel_mu_kinetic: 0.9
+        slope_mu04:
+          description: bench/tune_controller.py's plant - Table I static 0.4 as a single coefficient (mu_k = mu_s) and the rear centre of mass 70 mm further back (passes the 45 deg slope)
+          wheel_mu_static: 0.4
+          wheel_mu_kinetic: 0.4
+          link_com_m:
+            rear: [-0.270, 0.0, 0.020]
       profile_aliases:                  # former names
         paper_mu04: paper
       sensors:
