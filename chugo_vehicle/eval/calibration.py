@@ -101,6 +101,6 @@ def yaml_snippet(choice: dict, runs_per_height: int, heights: Sequence[float]) -
         f'  description: fixed references top out at 96 mm (chugo experiment --calibrate, '
         f'{choice["method"]}, {runs_per_height} runs per height over '
         f'{heights[0] * 1000:.0f}-{heights[-1] * 1000:.0f} mm)',
-        f'  mu_static: {choice["mu_static"]}',
-        f'  mu_kinetic: {choice["mu_kinetic"]}',
+        f'  wheel_mu_static: {choice["mu_static"]}',
+        f'  wheel_mu_kinetic: {choice["mu_kinetic"]}',
     ])
