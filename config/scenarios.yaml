@@ -12,6 +12,10 @@ defaults:
     tip_angle_rad: 1.0          # |roll| or |pitch| of the rear body = failure: tipped over
     no_contact_time_s: 1.5      # a wheel group without ground contact = failure
     max_yaw_error_rad: 0.6      # heading error (runs without a yaw command) = failure
+    chassis_force_n: 20.0       # a chassis box carrying more than this [N] ...
+    chassis_time_s: 0.2         # ... for this long = failure: the wheels did not climb
+    no_progress_time_s: 10.0    # the rearmost group not 10 mm further than ever in this long
+    max_lateral_error_m: 0.3    # sideways off the start line (runs without a ẏ command)
 scenarios:
   flat:
     description: flat floor, straight run of 1 m

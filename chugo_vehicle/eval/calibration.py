@@ -92,14 +92,19 @@ def _answer(method: str, mu_static: float, reason: str) -> dict:
             'mu_kinetic': round(KINETIC_RATIO * float(mu_static), 4), 'reason': reason}
 
 
+#: What the calibrated profile achieves, per calibration method.
+GOALS = {'height_50': 'fixed references top out at 96 mm',
+         'climbs_fallback': 'smallest friction at which fixed climbs 0.09 m in half the runs'}
+
+
 def yaml_snippet(choice: dict, runs_per_height: int, heights: Sequence[float]) -> str:
     """Return the ``calibrated`` profile entry for config/sim.yaml's ``profiles``."""
     if choice.get('mu_static') is None:
         return '# no calibrated friction found: ' + choice.get('reason', '')
     return '\n'.join([
         'calibrated:',
-        f'  description: fixed references top out at 96 mm (chugo experiment --calibrate, '
-        f'{choice["method"]}, {runs_per_height} runs per height over '
+        f'  description: {GOALS.get(choice["method"], choice["method"])} (chugo experiment '
+        f'--calibrate, {runs_per_height} runs per height over '
         f'{heights[0] * 1000:.0f}-{heights[-1] * 1000:.0f} mm)',
         f'  wheel_mu_static: {choice["mu_static"]}',
         f'  wheel_mu_kinetic: {choice["mu_kinetic"]}',

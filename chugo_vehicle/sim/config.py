@@ -376,6 +376,11 @@ class EndConditions:
     tip_angle_rad: float = 1.0          # rear-body roll or pitch beyond this = tipped over
     no_contact_time_s: float = 1.0      # a wheel group airborne this long = failure
     max_yaw_error_rad: float = 0.6      # heading off the start heading by more = failure
+    chassis_force_n: float = 0.0        # a chassis box carrying more than this ...
+    chassis_time_s: float = 0.2         # ... for this long = failure (0 N disables it)
+    progress_step_m: float = 0.01       # progress counts when it beats its best by this
+    no_progress_time_s: float = 0.0     # no such progress for this long = failure (0: off)
+    max_lateral_error_m: float = 0.0    # off the start line by more (no ẏ command) = failure
 
 
 @dataclass(frozen=True)

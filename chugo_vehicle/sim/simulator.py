@@ -180,6 +180,8 @@ class VehicleSimulator:
         self._alpha = np.zeros(3)
         self._airborne_s = np.zeros(3)
         self._stalled_s = 0.0
+        self._chassis_s = 0.0
+        self._best_progress = (-math.inf, 0.0)    # (progress [m], when [s])
         self._status = ScenarioStatus(RunState.RUNNING)
         self._start_xy = np.array(scenario.start_xy_m)
         self._sample = self._measure()
@@ -444,12 +446,34 @@ class VehicleSimulator:
         if self.scenario.command[2] == 0.0 and abs(yaw_error) > end.max_yaw_error_rad:
             return ScenarioStatus(RunState.FAILURE, f'turned away ({yaw_error:+.2f} rad)', t,
                                   progress)
+        if self.scenario.command[1] == 0.0 and end.max_lateral_error_m > 0.0:
+            yaw0 = self.scenario.start_yaw_rad
+            offset = truth.base_position_m[:2] - self._start_xy
+            lateral = float(-math.sin(yaw0) * offset[0] + math.cos(yaw0) * offset[1])
+            if abs(lateral) > end.max_lateral_error_m:
+                return ScenarioStatus(RunState.FAILURE, f'left the line ({lateral:+.2f} m)', t,
+                                      progress)
         for g, members in enumerate(self._group_members):
             airborne = not truth.contact[members].any()
             self._airborne_s[g] = self._airborne_s[g] + dt if airborne else 0.0
             if t > end.grace_s and self._airborne_s[g] >= end.no_contact_time_s:
                 return ScenarioStatus(RunState.FAILURE, f'{GROUPS[g]} wheels without ground '
                                       f'contact for {self._airborne_s[g]:.1f} s', t, progress)
+        # A climb is the wheels' work: the chassis resting on the terrain (high-centred on
+        # an edge) ends the run, whatever the wheels do afterwards.
+        if end.chassis_force_n > 0.0:
+            loaded = float(np.max(truth.body_contact_force_n)) > end.chassis_force_n
+            self._chassis_s = self._chassis_s + dt if loaded else 0.0
+            if self._chassis_s >= end.chassis_time_s:
+                return ScenarioStatus(RunState.FAILURE, 'chassis on the terrain '
+                                      f'({float(np.max(truth.body_contact_force_n)):.0f} N)',
+                                      t, progress)
+        if progress > self._best_progress[0] + end.progress_step_m:
+            self._best_progress = (progress, t)
+        if end.no_progress_time_s > 0.0 and t - self._best_progress[1] >= end.no_progress_time_s:
+            return ScenarioStatus(RunState.FAILURE, 'no progress for '
+                                  f'{end.no_progress_time_s:.0f} s at progress {progress:.3f} m',
+                                  t, progress)
         moving = float(np.linalg.norm(truth.base_linear_velocity_mps[:2])) + \
             0.3 * abs(float(truth.base_angular_velocity_radps[2]))
         self._stalled_s = self._stalled_s + dt if moving < end.stall_speed_mps else 0.0
