@@ -30,11 +30,13 @@ rear body's elevation (= −REP-103 pitch); α per group the elevation of the gr
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 import enum
 import math
 import os
 from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np
@@ -131,6 +133,24 @@ class SimSample:
         return self.stamp_ns * 1e-9
 
 
+@contextlib.contextmanager
+def _stdout_silenced():
+    """Keep Bullet's connect banner (``argv[0]=``, printed by C code) off the stdout fd."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:          # no stdout to protect
+        yield
+        return
+    try:
+        with open(os.devnull, 'wb') as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _rotation(quaternion) -> np.ndarray:
     return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
 
@@ -167,8 +187,9 @@ class VehicleSimulator:
         self.torque_limit_nm = vehicle.motor.torque_limit_nm
         self.urdf = vehicle_urdf(vehicle, config.wheel_model)
         self.gui = bool(gui and os.environ.get('DISPLAY'))
-        self._client = bullet_client.BulletClient(
-            connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
+        with _stdout_silenced():
+            self._client = bullet_client.BulletClient(
+                connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
         self._closed = False
         self._sensors = SensorModel(config.sensors, np.random.default_rng(self.seed))
         self._n = len(vehicle.wheels)
