@@ -19,6 +19,8 @@ body_estimator:
     geometry_sigma_m: 0.004          # trust in "the rear axle lies on the front axle's trail"
     odometry_sigma_m: 0.02           # trust in the odometric middle-axle position
     search_window_m: 0.03            # ± window of the rear-link position check
+    speed_rule: slowest              # middle-axle speed: slower rear-link group | median
+    input_lag_s: 0.01                # undo this much of the bridge filter's lag [s]
     max_wheel_speed_radps: 200.0     # faster wheel speeds are garbage
     odom_frame_id: odom
     base_frame_id: base_link

@@ -36,6 +36,10 @@ from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, Referen
 from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 
 
+#: How the middle axle's speed comes from the groups' (:class:`EstimatorSettings`).
+SPEED_RULES = ('median', 'slowest')
+
+
 @dataclass(frozen=True)
 class EstimatorSettings:
     """Tuning of :class:`ConfigurationEstimator` (lengths in m)."""
@@ -53,6 +57,8 @@ class EstimatorSettings:
     lead_fraction: float = 1.0          # α's chord starts at the axle (1) or is centred (0)
     rear_lead: float = 0.0              # the same for the rear group (scales the lead)
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
+    speed_rule: str = 'slowest'         # middle-axle speed from the groups: median | slowest
+    input_lag_s: float = 0.01           # lag of the angle inputs to undo (≤ the bridge's τ) [s]
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -64,6 +70,12 @@ class EstimatorSettings:
                 raise ChugoError(f'estimator: {name} must be finite and > 0, got {value}')
         if not 0.0 <= self.lead_fraction <= 1.0:
             raise ChugoError('estimator: lead_fraction must be in [0, 1]')
+        if self.speed_rule not in SPEED_RULES:
+            raise ChugoError(f'estimator: speed_rule must be one of {", ".join(SPEED_RULES)}, '
+                             f'got {self.speed_rule!r}')
+        if not math.isfinite(self.input_lag_s) or self.input_lag_s < 0.0:
+            raise ChugoError(f'estimator: input_lag_s must be finite and >= 0, '
+                             f'got {self.input_lag_s}')
         if self.search_steps < 1:
             raise ChugoError('estimator: search_steps must be >= 1')
         return self
@@ -247,6 +259,7 @@ class ConfigurationEstimator:
         self._t = None
         self._alpha = np.zeros(3)
         self._last_front = None
+        self._raw = None
 
     # ------------------------------------------------------------------ geometry
     def _rotate(self, vec, phi):
@@ -299,6 +312,14 @@ class ConfigurationEstimator:
                 and math.isfinite(theta_b) and math.isfinite(t_s)):
             raise ChugoError('estimator: non-finite input')
         s = self.settings
+        raw = (theta_a, theta_b)
+        if s.input_lag_s > 0.0 and self._raw is not None and t_s > self._t:
+            # Undo the bridge's first-order lag: x_k = y_k + τ·(y_k − y_{k−1})/dt inverts
+            # y_k = y_{k−1} + a·(x_k − y_{k−1}) with a = dt/(τ + dt) exactly.
+            gain = s.input_lag_s / (t_s - self._t)
+            theta_a = theta_a + gain * (theta_a - self._raw[0])
+            theta_b = theta_b + gain * (theta_b - self._raw[1])
+        self._raw = raw
         if self._trail is None:
             self._t = t_s
             self._start(theta_a, theta_b)
@@ -315,7 +336,13 @@ class ConfigurationEstimator:
         ratios = self.kinematics.group_ratios(q_prev)
         implied = [speeds[i] / ratios[g] if abs(ratios[g]) > 1e-6 else speeds[1]
                    for i, g in enumerate(GROUPS)]
-        speed = float(sorted(implied)[1])      # the median of three
+        if s.speed_rule == 'slowest':
+            # A driven wheel that slips turns faster than its axle moves, and on a climb all
+            # groups slip together (the median then reads the slip too): take the slower of
+            # the rear-link groups. The front group's ratio needs α_front, the least sure.
+            speed = float(min(implied[:2], key=abs))
+        else:
+            speed = float(sorted(implied)[1])      # the median of three
         sigma = min(max(self._sigma_m + speed * dt, 0.0), trail.length)
         # 3. Rear-link check: R = M + rear offset must lie on the trail behind M.
         rear_offset = self._rear_offset(theta_b)

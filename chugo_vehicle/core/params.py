@@ -13,7 +13,7 @@ from typing import Any, Mapping
 
 from chugo_vehicle.core.allocation import DEFAULT_TRACTION_MU
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import EstimatorSettings
+from chugo_vehicle.core.estimator import EstimatorSettings, SPEED_RULES
 from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
 from chugo_vehicle.core.pid import PidGains
 from chugo_vehicle.core.sensors import ChannelCalibration
@@ -131,6 +131,11 @@ def estimator_specs() -> list[ParamSpec]:
                   1e-5, 1.0),
         ParamSpec('search_window_m', 0.03, 'half-width of the rear-link position search [m]',
                   1e-4, 0.5),
+        ParamSpec('speed_rule', 'slowest', 'middle-axle speed from the groups: median of '
+                  'three, or the slower rear-link group (docs/estimator.md)',
+                  choices=SPEED_RULES),
+        ParamSpec('input_lag_s', 0.01, 'lag of the bridged angles the estimator undoes '
+                  '(at most the bridge filter time constant) [s]', 0.0, 1.0),
         ParamSpec('odom_frame_id', 'odom', 'frame of the odometry pose', read_only=True),
         ParamSpec('base_frame_id', 'base_link', 'child frame of the odometry',
                   read_only=True),
@@ -156,7 +161,9 @@ def estimator_settings(values: Mapping[str, Any]) -> EstimatorNodeSettings:
     settings = EstimatorSettings(
         geometry_sigma_m=_num(values, 'geometry_sigma_m', positive=True),
         odometry_sigma_m=_num(values, 'odometry_sigma_m', positive=True),
-        search_window_m=_num(values, 'search_window_m', positive=True)).validate()
+        search_window_m=_num(values, 'search_window_m', positive=True),
+        speed_rule=str(values['speed_rule']),
+        input_lag_s=_num(values, 'input_lag_s', low=0.0)).validate()
     for name in ('odom_frame_id', 'base_frame_id'):
         if not isinstance(values[name], str) or not values[name]:
             raise ChugoError(f'parameter {name}: expected a non-empty string')
