@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.estimator import (ConfigurationEstimator, ConfigurationOdometry,
+                                          EstimatorSettings)
 from chugo_vehicle.core.kinematics import BodyConfiguration, ReferenceModel
 from chugo_vehicle.core.sensors import AngleFilter
 
@@ -30,7 +31,8 @@ def _scene(prototype, kind):
 
 def _run(prototype, kind, slip=1.0, noise=0.0, tau=0.0, seed=0):
     rng = np.random.default_rng(seed)
-    est = ConfigurationEstimator(prototype)
+    # The estimator undoes half the filter's lag, as config/controller.yaml sets it.
+    est = ConfigurationEstimator(prototype, EstimatorSettings(input_lag_s=tau / 2.0))
     filters = [AngleFilter(tau), AngleFilter(tau)]
     err, truth, got = [], [], []
     for t, ta, tb, alphas, speeds in _scene(prototype, kind).run(-0.2, 1.2, 0.25, 0.01):
@@ -93,7 +95,7 @@ def test_bad_input_raises_the_package_error(prototype, args):
 
 def test_configuration_aware_odometry_beats_flat_odometry_on_the_step(prototype):
     scene = _scene(prototype, 'step')
-    est = ConfigurationEstimator(prototype)
+    est = ConfigurationEstimator(prototype)      # exact angles: no input lag to undo
     aware = ConfigurationOdometry(prototype)
     flat = ConfigurationOdometry(prototype, ReferenceModel.FIXED)
     start = None

@@ -58,7 +58,7 @@ class EstimatorSettings:
     rear_lead: float = 0.0              # the same for the rear group (scales the lead)
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
     speed_rule: str = 'slowest'         # middle-axle speed from the groups: median | slowest
-    input_lag_s: float = 0.01           # lag of the angle inputs to undo (≤ the bridge's τ) [s]
+    input_lag_s: float = 0.0            # lag of the angle inputs to undo (≤ the bridge's τ) [s]
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
