@@ -8,7 +8,7 @@ step's truth (docs/estimator.md, "What the truth is at a face"): ``clipped`` com
 min(|α|, alpha_max) — what the references use (reference_generator.alpha_max_rad) — and
 ``moving`` keeps only the samples where the group's axle moves (true axle speed above
 MOVING_MPS), i.e. where "the direction of the axle's motion" exists. ``before`` runs the
-estimator as it was (median odometry, no lag compensation) through a controller.yaml
+estimator as it was (median odometry, no lag compensation, 15 mm front chord) through a controller.yaml
 override; ``after`` runs config/controller.yaml as it is.
 
     .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profile P]
@@ -33,7 +33,7 @@ from chugo_vehicle.paths import config_path
 
 GROUP_KEYS = ('alpha_rear', 'alpha_middle', 'alpha_front')
 #: body_estimator values that reproduce the estimator before this bench's change.
-BEFORE = {'speed_rule': 'median', 'input_lag_s': 0.0}
+BEFORE = {'speed_rule': 'median', 'input_lag_s': 0.0, 'front_chord_m': 0.015}
 #: A group's axle moves when its true speed exceeds this [m/s] (the command is 0.25 m/s).
 MOVING_MPS = 0.05
 OUT = Path(__file__).resolve().parent / 'results' / 'estimator_accuracy.json'

@@ -20,6 +20,7 @@ body_estimator:
     odometry_sigma_m: 0.02           # trust in the odometric middle-axle position
     search_window_m: 0.03            # ± window of the rear-link position check
     speed_rule: slowest              # middle-axle speed: slower rear-link group | median
+    front_chord_m: 0.02              # chord of the front axle's direction of travel [m]
     input_lag_s: 0.01                # undo this much of the bridge filter's lag [s]
     max_wheel_speed_radps: 200.0     # faster wheel speeds are garbage
     odom_frame_id: odom

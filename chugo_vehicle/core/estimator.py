@@ -46,7 +46,7 @@ class EstimatorSettings:
 
     trail_spacing_m: float = 0.003      # minimum distance between recorded trail points
     tangent_half_chord_m: float = 0.010  # half-length of the chord a tangent is taken over
-    front_chord_m: float = 0.015        # chord of the front axle's direction of travel
+    front_chord_m: float = 0.020        # chord of the front axle's direction of travel
     search_window_m: float = 0.03       # ± window of the rear-link position check
     search_steps: int = 31              # candidates in that window
     geometry_sigma_m: float = 0.004     # trust in "R lies on the trail"

@@ -134,6 +134,8 @@ def estimator_specs() -> list[ParamSpec]:
         ParamSpec('speed_rule', 'slowest', 'middle-axle speed from the groups: median of '
                   'three, or the slower rear-link group (docs/estimator.md)',
                   choices=SPEED_RULES),
+        ParamSpec('front_chord_m', 0.02, 'trail chord giving the front axle direction of '
+                  'travel [m]', 1e-3, 0.2),
         ParamSpec('input_lag_s', 0.01, 'lag of the bridged angles the estimator undoes '
                   '(at most the bridge filter time constant) [s]', 0.0, 1.0),
         ParamSpec('odom_frame_id', 'odom', 'frame of the odometry pose', read_only=True),
@@ -162,6 +164,7 @@ def estimator_settings(values: Mapping[str, Any]) -> EstimatorNodeSettings:
         geometry_sigma_m=_num(values, 'geometry_sigma_m', positive=True),
         odometry_sigma_m=_num(values, 'odometry_sigma_m', positive=True),
         search_window_m=_num(values, 'search_window_m', positive=True),
+        front_chord_m=_num(values, 'front_chord_m', positive=True),
         speed_rule=str(values['speed_rule']),
         input_lag_s=_num(values, 'input_lag_s', low=0.0)).validate()
     for name in ('odom_frame_id', 'base_frame_id'):
