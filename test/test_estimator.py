@@ -29,10 +29,12 @@ def _scene(prototype, kind):
     return Scene(path, 0.4, 0.195, r)
 
 
-def _run(prototype, kind, slip=1.0, noise=0.0, tau=0.0, seed=0):
+def _run(prototype, kind, slip=1.0, noise=0.0, tau=0.0, seed=0, **settings):
     rng = np.random.default_rng(seed)
     # The estimator undoes half the filter's lag, as config/controller.yaml sets it.
-    est = ConfigurationEstimator(prototype, EstimatorSettings(input_lag_s=tau / 2.0))
+    settings.setdefault('input_lag_s', tau / 2.0)
+    est = ConfigurationEstimator(prototype, EstimatorSettings(**settings))
+    slip = np.broadcast_to(np.asarray(slip, dtype=float), (3,))
     filters = [AngleFilter(tau), AngleFilter(tau)]
     err, truth, got = [], [], []
     for t, ta, tb, alphas, speeds in _scene(prototype, kind).run(-0.2, 1.2, 0.25, 0.01):
@@ -62,6 +64,42 @@ def test_robust_to_slip_and_sensor_noise(prototype):
     err, _, _ = _run(prototype, 'step', slip=1.15, noise=0.003, tau=0.02)
     assert np.all(err.mean(axis=0) < 6.0), err.mean(axis=0)
     assert np.all(np.median(err, axis=0) < 5.0), np.median(err, axis=0)
+
+
+def test_slowest_rear_link_group_rejects_climb_slip_the_median_reads(prototype):
+    # Rear and front groups spin 30 % faster than their axles (driving up the slope), the
+    # middle group grips: the median of three reads the slip, the slower rear-link group not.
+    slip = [1.3, 1.0, 1.3]
+    slowest, _, _ = _run(prototype, 'slope', slip=slip, speed_rule='slowest')
+    median, _, _ = _run(prototype, 'slope', slip=slip, speed_rule='median')
+    exact, _, _ = _run(prototype, 'slope')
+    assert slowest.mean() < 0.7 * median.mean(), (slowest.mean(), median.mean())
+    assert slowest.mean() < exact.mean() + 0.5, (slowest.mean(), exact.mean())
+
+
+def test_input_lag_compensation_inverts_the_bridge_filter(prototype):
+    # A ramp in θa and θb through the bridge's 20 ms filter: undoing τ gives the raw angles
+    # back (the filter's exact inverse), undoing nothing leaves the filter's lag of τ·rate.
+    tau, rate = 0.02, 0.5
+    filters = [AngleFilter(tau), AngleFilter(tau)]
+    full = ConfigurationEstimator(prototype, EstimatorSettings(input_lag_s=tau))
+    none = ConfigurationEstimator(prototype)
+    omega = _omega(prototype, [0.2, 0.2, 0.2])
+    for k in range(60):
+        t = 0.01 * k
+        a, b = (f.update(t, rate * t)[0] for f in filters)
+        q_full = full.update(t, a, b, omega).q
+        q_none = none.update(t, a, b, omega).q
+    assert q_full.theta_a == pytest.approx(rate * t, abs=1e-9)
+    assert q_full.theta_b == pytest.approx(rate * t, abs=1e-9)
+    assert rate * t - q_none.theta_a == pytest.approx(tau * rate, rel=0.05)
+
+
+@pytest.mark.parametrize('settings', [{'speed_rule': 'fastest'}, {'input_lag_s': -0.01},
+                                      {'input_lag_s': math.nan}])
+def test_bad_settings_raise_the_package_error(prototype, settings):
+    with pytest.raises(ChugoError):
+        ConfigurationEstimator(prototype, EstimatorSettings(**settings))
 
 
 def test_uniform_slope_from_the_first_sample(prototype):
