@@ -8,8 +8,8 @@ step's truth (docs/estimator.md, "What the truth is at a face"): ``clipped`` com
 min(|α|, alpha_max) — what the references use (reference_generator.alpha_max_rad) — and
 ``moving`` keeps only the samples where the group's axle moves (true axle speed above
 MOVING_MPS), i.e. where "the direction of the axle's motion" exists. ``before`` runs the
-estimator as it was (median odometry, no lag compensation, 15 mm front chord) through a controller.yaml
-override; ``after`` runs config/controller.yaml as it is.
+estimator as it was (median odometry, no lag compensation, 15 mm front chord) through a
+controller.yaml override; ``after`` runs config/controller.yaml as it is.
 
     .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profile P]
     # writes bench/results/estimator_accuracy.json

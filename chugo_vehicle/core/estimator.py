@@ -9,8 +9,10 @@ two-link geometry (``docs/estimator.md`` has the derivation and the measured err
    The front axle traces it first: its position ``F = M + L_f·e(θa + θb)`` relative to the
    middle axle ``M`` follows from the measured angles alone, so the estimator records the
    front axle's path (the *trail*) as it goes.
-2. ``M`` advances along the trail by the wheel odometry (median over the groups of the
-   axle speed each group implies, so one slipping or blocked group does not drag it).
+2. ``M`` advances along the trail by the wheel odometry: the slower of the middle-axle
+   speeds the two rear-link groups imply (a slipping wheel over-reads, and on a climb all
+   groups slip together), or the median over the three groups (``speed_rule``). The
+   bridge's first-order lag on θa, θb is partly undone first (``input_lag_s``).
 3. The rear link gives a geometric check: ``R = M − L_r·e(θb)`` must also lie on the trail.
    Each update searches a small window of trail positions for ``M`` and picks the one that
    best puts ``R`` back on the trail, weighed against the odometry (this removes slip drift
