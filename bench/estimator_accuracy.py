@@ -11,7 +11,7 @@ MOVING_MPS), i.e. where "the direction of the axle's motion" exists. ``before`` 
 estimator as it was (median odometry, no lag compensation, 15 mm front chord) through a
 controller.yaml override; ``after`` runs config/controller.yaml as it is.
 
-    .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profile P]
+    .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profiles P ...]
     # writes bench/results/estimator_accuracy.json
 """
 from __future__ import annotations
@@ -88,7 +88,7 @@ def measure(variant: str, scenario: str, profile: str, seeds: int, yaml_path,
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=6)
-    parser.add_argument('--profile', default='climbing')
+    parser.add_argument('--profiles', nargs='+', default=['calibrated', 'climbing'])
     parser.add_argument('--scenarios', nargs='+', default=['slope', 'step'])
     args = parser.parse_args(argv)
     document = read_controller_yaml()
@@ -100,22 +100,23 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         before_yaml = Path(tmp) / 'controller_before.yaml'
         before_yaml.write_text(yaml.safe_dump(old), encoding='utf-8')
-        for scenario in args.scenarios:
-            for variant, path in (('before', before_yaml), ('after', None)):
-                try:
-                    row = measure(variant, scenario, args.profile, args.seeds, path, alpha_max)
-                except ChugoError as exc:
-                    print(f'estimator_accuracy: {exc}', file=sys.stderr)
-                    return 1
-                results.append(row)
-                text = '   '.join(
-                    name + ' ' + ' / '.join(f'{v:5.2f}' for v in row[key].values())
-                    for name, key in (('contact', 'rms_deg_mean'),
-                                      ('clipped', 'clipped_rms_deg_mean'),
-                                      ('moving', 'moving_rms_deg_mean')))
-                print(f'{scenario:5s} {variant:6s} α RMS r/m/f [deg]: {text}  '
-                      f'({row["outcomes"].count("success")}/{args.seeds} success)',
-                      flush=True)
+        cases = [(p, sc, v) for p in args.profiles for sc in args.scenarios
+                 for v in (('before', before_yaml), ('after', None))]
+        for profile, scenario, (variant, path) in cases:
+            try:
+                row = measure(variant, scenario, profile, args.seeds, path, alpha_max)
+            except ChugoError as exc:
+                print(f'estimator_accuracy: {exc}', file=sys.stderr)
+                return 1
+            results.append(row)
+            text = '   '.join(
+                name + ' ' + ' / '.join(f'{v:5.2f}' for v in row[key].values())
+                for name, key in (('contact', 'rms_deg_mean'),
+                                  ('clipped', 'clipped_rms_deg_mean'),
+                                  ('moving', 'moving_rms_deg_mean')))
+            print(f'{profile:10s} {scenario:5s} {variant:6s} α RMS r/m/f [deg]: {text}  '
+                  f'({row["outcomes"].count("success")}/{args.seeds} success)',
+                  flush=True)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({'seeds': args.seeds, 'controller': 'proposed',
                                'engine': 'core', 'alpha_max_rad': alpha_max,
