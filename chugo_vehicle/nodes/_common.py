@@ -5,6 +5,7 @@ import array
 import time
 from typing import Callable, Sequence
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -34,6 +35,16 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 def stamp_to_s(stamp) -> float:
     """Return a builtin_interfaces/Time as float seconds (the stamp policy's conversion)."""
     return stamp_seconds(stamp.sec, stamp.nanosec)
+
+
+def stamp_to_ns(stamp) -> int:
+    """Return a builtin_interfaces/Time as integer nanoseconds (exact, for lockstep matching)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Return integer nanoseconds (>= 0) as a builtin_interfaces/Time."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def steady_clock() -> Clock:

@@ -1,0 +1,180 @@
+"""The ``vehicle_sim`` node's parameters, their validation and the simulator they build.
+
+ROS-free: the node (``nodes/vehicle_sim.py``) declares :data:`PARAMETERS`, turns the values
+into :class:`SimNodeParams` with :func:`validate` and builds the :class:`VehicleSimulator`
+with :func:`build_simulator`; ``eval/pipeline.py`` builds the same simulator without ROS.
+:func:`body_twist` expresses the world-frame truth twist in ``base_link`` (nav_msgs/Odometry's
+convention: the twist is in the child frame).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import ParamSpec
+from chugo_vehicle.core.vehicle import load_vehicle
+from chugo_vehicle.paths import config_path
+from chugo_vehicle.sim.config import load_scenario, load_sim_config
+from chugo_vehicle.sim.simulator import VehicleSimulator
+
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True)
+class SimNodeParams:
+    """The node's validated parameters."""
+
+    scenario: str = 'step'
+    profile: str = 'paper'
+    mode: str = 'lockstep'
+    seed: int = 0
+    control_rate_hz: float = 100.0
+    physics_rate_hz: float = 300.0
+    lockstep_timeout_s: float = 0.5
+    graph_wait_s: float = 5.0
+    min_subscribers: int = 1
+    min_analog_subscribers: int = 1
+    min_truth_subscribers: int = 0
+    lockstep_cmd_period_s: float = 0.0
+    step_height_m: float | None = None
+    slope_angle_deg: float | None = None
+    slope_height_m: float | None = None
+    wheel_model: str | None = None
+    wheel_mu_static: float | None = None
+    wheel_mu_kinetic: float | None = None
+    gui: bool = False
+    exit_on_end: bool = True
+    sim_config_file: str | None = None
+    scenarios_file: str | None = None
+
+
+# name: (default, description, (min, max) or None)
+PARAMETERS = {
+    'scenario': ('step', 'scenario name in config/scenarios.yaml (flat, slope, step)', None),
+    'profile': ('paper', 'physics profile in config/sim.yaml (paper, calibrated, climbing)',
+                None),
+    'mode': ('lockstep', 'lockstep (step on the stamped answer) or realtime', None),
+    'seed': (0, 'seed of the sensor noise and of the physical perturbations',
+             (0, 2 ** 31 - 1)),
+    'control_rate_hz': (100.0, 'control (sample) rate [Hz]', (1.0, 1000.0)),
+    'physics_rate_hz': (300.0, 'physics rate [Hz], an integer multiple of the control rate',
+                        (1.0, 10000.0)),
+    'lockstep_timeout_s': (0.5, 'wall time to wait for a command before a missed cycle [s]',
+                           (0.001, 60.0)),
+    'graph_wait_s': (5.0, 'lockstep: before sample 0, wait at most this long [s, wall] for '
+                     'the readers the min_*subscribers parameters ask for and a '
+                     'wheel_effort_commands publisher',
+                     (0.0, 60.0)),
+    'min_subscribers': (1, 'lockstep: wheel_states subscribers (controller, estimator, '
+                        'recorder, ...) to wait for before sample 0', (0, 100)),
+    'min_analog_subscribers': (1, 'lockstep: analog_inputs subscribers (sensor bridge, '
+                               'recorder, ...) to wait for before sample 0', (0, 100)),
+    'min_truth_subscribers': (0, 'lockstep: sim/odom and sim/body_configuration subscribers '
+                              '(a driver, recorder, ...) to wait for before sample 0', (0, 100)),
+    'lockstep_cmd_period_s': (0.0, 'lockstep: also wait for a cmd_vel (TwistStamped) stamped '
+                              'with each sample that crosses a multiple of this period [s] '
+                              '(a driver that promises one); 0 = off', (0.0, 10.0)),
+    'step_height_m': (-1.0, 'step height override [m]; < 0 keeps the scenario value',
+                      (-1.0, 1.0)),
+    'slope_angle_deg': (-1.0, 'slope angle override [deg]; < 0 keeps the scenario value',
+                        (-1.0, 89.0)),
+    'slope_height_m': (-1.0, 'slope height override [m]; < 0 keeps the scenario value',
+                       (-1.0, 1.0)),
+    'wheel_model': ('', 'wheel collision model override (sphere, cylinder, rounded); '
+                    'empty = profile', None),
+    'wheel_mu_static': (-1.0, 'wheel static friction override; < 0 keeps the profile value',
+                        (-1.0, 5.0)),
+    'wheel_mu_kinetic': (-1.0, 'wheel kinetic friction override; < 0 keeps the profile value '
+                         '(or its ratio to static, if only the static one is given)',
+                         (-1.0, 5.0)),
+    'gui': (False, 'open a PyBullet window (needs a display)', None),
+    'exit_on_end': (True, 'shut down (exit 0) once the scenario has ended', None),
+    'sim_config_file': ('', 'path of sim.yaml; empty = the installed config', None),
+    'scenarios_file': ('', 'path of scenarios.yaml; empty = the installed config', None),
+}
+
+
+def param_specs() -> list[ParamSpec]:
+    """Return :data:`PARAMETERS` as the :class:`ParamSpec` list the nodes declare."""
+    return [ParamSpec(name, default, text, *(bounds or (None, None)))
+            for name, (default, text, bounds) in PARAMETERS.items()]
+
+
+def validate(raw: dict) -> SimNodeParams:
+    """Build :class:`SimNodeParams` from raw parameter values (pure; raises ChugoError)."""
+    def optional(name):
+        value = float(raw[name])
+        return None if value < 0.0 else value
+
+    for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s', 'graph_wait_s',
+                 'step_height_m', 'lockstep_cmd_period_s',
+                 'slope_angle_deg', 'slope_height_m', 'wheel_mu_static', 'wheel_mu_kinetic'):
+        value = raw[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not math.isfinite(value):
+            raise ChugoError(f'parameter {name}: expected a finite number, got {value!r}')
+    if raw['mode'] not in MODES:
+        raise ChugoError(f'parameter mode: must be one of {MODES}, got {raw["mode"]!r}')
+    if not str(raw['scenario']).strip():
+        raise ChugoError('parameter scenario: must not be empty')
+    if raw['seed'] < 0:
+        raise ChugoError(f'parameter seed: must be >= 0, got {raw["seed"]}')
+    if raw['lockstep_timeout_s'] <= 0.0 or raw['control_rate_hz'] <= 0.0:
+        raise ChugoError('parameters lockstep_timeout_s and control_rate_hz must be > 0')
+    ratio = raw['physics_rate_hz'] / raw['control_rate_hz']
+    if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
+        raise ChugoError(f'parameter physics_rate_hz ({raw["physics_rate_hz"]}) must be an '
+                         f'integer multiple of control_rate_hz ({raw["control_rate_hz"]})')
+    return SimNodeParams(
+        scenario=str(raw['scenario']).strip(), profile=str(raw['profile']).strip(),
+        mode=raw['mode'], seed=int(raw['seed']),
+        control_rate_hz=float(raw['control_rate_hz']),
+        physics_rate_hz=float(raw['physics_rate_hz']),
+        lockstep_timeout_s=float(raw['lockstep_timeout_s']),
+        graph_wait_s=float(raw['graph_wait_s']), min_subscribers=int(raw['min_subscribers']),
+        min_analog_subscribers=int(raw['min_analog_subscribers']),
+        min_truth_subscribers=int(raw['min_truth_subscribers']),
+        lockstep_cmd_period_s=float(raw['lockstep_cmd_period_s']),
+        step_height_m=optional('step_height_m'), slope_angle_deg=optional('slope_angle_deg'),
+        slope_height_m=optional('slope_height_m'),
+        wheel_model=str(raw['wheel_model']).strip() or None,
+        wheel_mu_static=optional('wheel_mu_static'),
+        wheel_mu_kinetic=optional('wheel_mu_kinetic'),
+        gui=bool(raw['gui']), exit_on_end=bool(raw['exit_on_end']),
+        sim_config_file=str(raw['sim_config_file']).strip() or None,
+        scenarios_file=str(raw['scenarios_file']).strip() or None)
+
+
+def build_simulator(params: SimNodeParams):
+    """Return the :class:`VehicleSimulator` the parameters describe (ROS-free)."""
+    overrides = {'physics_rate_hz': params.physics_rate_hz,
+                 'control_rate_hz': params.control_rate_hz}
+    if params.wheel_model is not None:
+        overrides['wheel_model'] = params.wheel_model
+    config = load_sim_config(params.sim_config_file, params.profile,
+                             mu_static=params.wheel_mu_static,
+                             mu_kinetic=params.wheel_mu_kinetic, **overrides)
+    scenario = load_scenario(params.scenario, params.scenarios_file,
+                             step_height_m=params.step_height_m,
+                             slope_angle_deg=params.slope_angle_deg,
+                             slope_height_m=params.slope_height_m)
+    vehicle = load_vehicle(config_path('vehicle.yaml'))
+    return VehicleSimulator(vehicle, config, scenario, seed=params.seed, gui=params.gui)
+
+
+def rotation_matrix(q_xyzw) -> np.ndarray:
+    """Return the rotation matrix of a unit quaternion (x, y, z, w): body → world."""
+    x, y, z, w = q_xyzw
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def body_twist(truth) -> tuple[np.ndarray, np.ndarray]:
+    """Return the truth's (linear, angular) velocity in ``base_link`` (world → body)."""
+    rot = rotation_matrix(truth.base_orientation_xyzw)
+    return (rot.T @ truth.base_linear_velocity_mps, rot.T @ truth.base_angular_velocity_radps)
