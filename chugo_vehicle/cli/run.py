@@ -50,6 +50,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--record', metavar='DIR', help='record a bag into DIR')
     parser.add_argument('--seed', type=int, default=0,
                         help='seed of the sensor noise and the physical perturbations')
+    parser.add_argument('--seeds', metavar='S1,S2,...',
+                        help='run one episode per seed on one live graph (the nodes reset '
+                        'between episodes); with --record DIR each gets DIR/seed_<S>, '
+                        'with --summary-json a list of summaries')
     parser.add_argument('--angle', type=float, metavar='DEG',
                         help='slope angle (slope only; default 45)')
     parser.add_argument('--height', type=float, metavar='M',
@@ -104,6 +108,8 @@ def _validate(args, scenarios) -> None:
             raise ChugoError(f'--height must be in (0, 1] m, got {args.height}')
     if args.seed < 0:
         raise ChugoError(f'--seed must be >= 0, got {args.seed}')
+    if getattr(args, 'seeds', None) is not None:
+        args.seed_list = _seed_list(args.seeds)
     if args.timeout <= 0.0:
         raise ChugoError('--timeout must be > 0')
     for flag, value in (('--mu-static', args.mu_static), ('--mu-kinetic', args.mu_kinetic)):
@@ -120,6 +126,22 @@ def _validate(args, scenarios) -> None:
                          f'{", ".join(sorted(_profiles()))})')
     if args.record:
         _check_record_dir(Path(args.record))
+        for seed in getattr(args, 'seed_list', ()):
+            _check_record_dir(_episode_bag(args.record, seed))
+
+
+def _episode_bag(record: str, seed: int) -> Path:
+    return Path(record) / f'seed_{seed}'
+
+
+def _seed_list(text: str) -> list[int]:
+    try:
+        seeds = [int(item) for item in text.split(',')]
+    except ValueError:
+        raise ChugoError(f'--seeds: expected comma-separated integers, got {text!r}') from None
+    if not seeds or min(seeds) < 0:
+        raise ChugoError(f'--seeds: expected integers >= 0, got {text!r}')
+    return seeds
 
 
 def _profiles() -> tuple:
@@ -202,13 +224,18 @@ class Graph:
         """Return name → returncode of every child that has exited."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
-    def stop(self, timeout_s: float = 8.0) -> dict:
-        """SIGINT every group, wait, SIGKILL what is left; return name → output tail."""
-        for proc in self.procs.values():
+    def stop(self, timeout_s: float = 8.0, names=None) -> dict:
+        """SIGINT every group (or those ``names``), wait, SIGKILL what is left.
+
+        Returns name → output tail; stopped processes are forgotten.
+        """
+        procs = {n: p for n, p in self.procs.items() if names is None or n in names}
+        for proc in procs.values():
             self._signal(proc, signal.SIGINT)
         deadline = time.monotonic() + timeout_s
         tails = {}
-        for name, proc in self.procs.items():
+        for name, proc in procs.items():
+            self.procs.pop(name)
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -239,8 +266,10 @@ def _node_args(params_file: Path, *overrides: str) -> list[str]:
 
 
 def _sim_args(args) -> list[str]:
+    live = getattr(args, 'seeds', None) is not None   # episodes on a live graph
     overrides = [f'scenario:={args.scenario}', f'seed:={args.seed}',
-                 f'mode:={"realtime" if args.realtime else "lockstep"}', 'exit_on_end:=true']
+                 f'mode:={"realtime" if args.realtime else "lockstep"}',
+                 f'exit_on_end:={"false" if live else "true"}']
     if args.profile:
         overrides.append(f'profile:={args.profile}')
     if args.height is not None:
@@ -298,6 +327,7 @@ class _Watcher:
         self._twist.linear.x, self._twist.linear.y, self._twist.angular.z = \
             (float(v) for v in command)
         self._publish_cmd = publish_cmd
+        self._command0 = tuple(float(v) for v in command)
         self._last_cmd = 0.0
         # Estimator error against the simulator's ground truth, matched by stamp.
         from sensor_msgs.msg import JointState
@@ -318,6 +348,36 @@ class _Watcher:
         self._last_odom_ns = None   # stamp of the newest sim/odom sample (None: none yet)
         from nav_msgs.msg import Odometry
         self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+
+    def new_episode(self) -> None:
+        """Forget the last episode: status, α errors, heading, the command's stamp."""
+        from builtin_interfaces.msg import Time
+        self.status = None
+        self.values = {}
+        self._estimates = {}
+        self.alpha_errors = []
+        self._yaw0 = self._yaw = self._last_odom_ns = None
+        self._cmd_msg.header.stamp = Time()
+        self._twist.linear.x, self._twist.linear.y, self._twist.angular.z = self._command0
+        self._last_cmd = 0.0
+
+    def call(self, srv_type, name: str, request, timeout_s: float = 10.0):
+        """Call a service and return its response (ChugoError if none in time)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            deadline = time.monotonic() + timeout_s
+            while not client.service_is_ready():
+                if time.monotonic() > deadline:
+                    raise ChugoError(f'service {name} not available')
+                self.spin(0.05)
+            future = client.call_async(request)
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise ChugoError(f'service {name}: no answer within {timeout_s:g} s')
+                self.spin(0.01)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
 
     def _on_configuration(self, msg, truth: bool) -> None:
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -441,8 +501,14 @@ def run(args) -> int:
     start = time.monotonic()
     stop = StopRequest()  # SIGINT / SIGTERM → a flag the spin loop turns into _Stop
     stop.install()
+    seeds = getattr(args, 'seed_list', None) or [args.seed]
+    live = getattr(args, 'seeds', None) is not None
+    if live:
+        args.seed = seeds[0]
+    summaries = []
     summary = {'scenario': args.scenario, 'controller': args.controller, 'seed': args.seed,
                'domain_id': domain, 'profile': args.profile}
+    record = _episode_bag(args.record, args.seed) if live and args.record else args.record
     code = 0
     try:
         watcher = _Watcher(domain, command, not args.no_cmd_vel, args.heading_gain, stop)
@@ -462,20 +528,25 @@ def run(args) -> int:
             if _executable('bag_recorder') is None:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
                       file=sys.stderr)
+                record = None
             else:
-                graph.start('bag_recorder', ['--ros-args', '-p', f'output:={args.record}',
-                                             '-p', 'use_sim_time:=true'])
+                recorder = ['--ros-args', '-p', 'use_sim_time:=true']
+                graph.start('bag_recorder', recorder + ['-p', f'output:={record}'])
                 listeners += 1     # nothing the simulator publishes may go unrecorded
-        # The simulator publishes its first sample at start-up: bring the graph up first.
-        _wait(lambda: watcher.subscribers('wheel_states') >= listeners
-              and watcher.subscribers('analog_inputs') >= 1
-              and watcher.subscribers('body_configuration') >= 1
-              and watcher.subscribers('wheel_references') >= 1
-              # matched TwistStamped readers: the reference generator, and the recorder
-              # once it has switched from the contract's Twist to what we publish
-              and (args.no_cmd_vel or watcher.cmd_matched() >= listeners - 1),
-              watcher, graph, 30.0, 'the control nodes did not come up')
-        watcher.spin(0.5)
+
+        def wait_for_graph():
+            # The simulator publishes its first sample at start-up: bring the graph up first.
+            _wait(lambda: watcher.subscribers('wheel_states') >= listeners
+                  and watcher.subscribers('analog_inputs') >= 1
+                  and watcher.subscribers('body_configuration') >= 1
+                  and watcher.subscribers('wheel_references') >= 1
+                  # matched TwistStamped readers: the reference generator, and the recorder
+                  # once it has switched from the contract's Twist to what we publish
+                  and (args.no_cmd_vel or watcher.cmd_matched() >= listeners - 1),
+                  watcher, graph, 30.0, 'the control nodes did not come up')
+            watcher.spin(0.5)
+
+        wait_for_graph()
         # analog_inputs: the sensor bridge and the recorder (a recorder alone once let the
         # first samples go out before the bridge was matched, so runs started differently)
         graph.start('vehicle_sim', _sim_args(args) + [
@@ -483,27 +554,38 @@ def run(args) -> int:
             '-p', f'min_analog_subscribers:={listeners - 1}',
             # and this run's driver (sim/odom: heading hold, samples; ground truth: α error)
             '-p', f'min_truth_subscribers:={listeners - 1}'])
-        while True:
-            watcher.spin(0.1)
-            outcome, _ = _outcome(watcher.status)
-            if watcher.status is not None and outcome != 'running':
-                break
-            dead = graph.exited()
-            if dead:
-                if 'vehicle_sim' in dead and watcher.status and outcome != 'running':
-                    break
-                raise ChugoError(f'process(es) exited early: {dead}')
-            if time.monotonic() - start > args.timeout:
-                raise ChugoError(f'no scenario end within --timeout {args.timeout:g} s')
-        outcome, reason = _outcome(watcher.status)
-        summary.update(outcome=outcome, reason=reason, status=watcher.status,
-                       **{k: watcher.values.get(k) for k in
-                          ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
-                           'rejected_commands',
-                           'profile', 'wheel_mu', 'steps')})
-        if summary.get('profile') is None:
-            summary['profile'] = args.profile
-        summary['alpha_error'] = watcher.alpha_error_summary()
+        from std_srvs.srv import Trigger
+        for episode, seed in enumerate(seeds):
+            if episode > 0:
+                summaries.append(summary)
+                summary = dict(summary, seed=seed)
+                record = _episode_bag(args.record, seed) if record else None
+                _next_episode(watcher, graph, seed, record, recorder if record else None,
+                              listeners)
+                wait_for_graph()
+                response = watcher.call(Trigger, '/vehicle_sim/reset_episode',
+                                        Trigger.Request())
+                if not response.success:
+                    raise ChugoError(f'vehicle_sim refused episode {episode}: '
+                                     f'{response.message}')
+                episode_start = time.monotonic()
+            else:
+                episode_start = start
+            _wait_for_end(watcher, graph, start, args.timeout, str(episode) if live else None)
+            outcome, reason = _outcome(watcher.status)
+            summary.update(outcome=outcome, reason=reason, status=watcher.status,
+                           **{k: watcher.values.get(k) for k in
+                              ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
+                               'rejected_commands',
+                               'profile', 'wheel_mu', 'steps')})
+            if summary.get('profile') is None:
+                summary['profile'] = args.profile
+            summary['alpha_error'] = watcher.alpha_error_summary()
+            summary['wall_s'] = round(time.monotonic() - episode_start, 3)
+            if record:
+                summary['bag'] = str(record)
+            if live:
+                _print_summary(args, summary)
     except (KeyboardInterrupt, _Stop):
         summary.update(outcome='interrupted', reason='interrupted')
         code = 130
@@ -518,11 +600,14 @@ def run(args) -> int:
         if watcher is not None:
             watcher.close()
         stop.restore()
-    summary['wall_s'] = round(time.monotonic() - start, 3)
-    if args.record:
-        summary['bag'] = str(args.record)
+    if not live:
+        summary['wall_s'] = round(time.monotonic() - start, 3)
+        if args.record:
+            summary['bag'] = str(args.record)
+    summaries.append(summary)
     if args.summary_json:
-        Path(args.summary_json).write_text(json.dumps(summary, indent=2) + '\n')
+        document = summaries if live else summary
+        Path(args.summary_json).write_text(json.dumps(document, indent=2) + '\n')
     if code == 1:
         detail = '; '.join(f'{n}: {t[-1]}' for n, t in tails.items() if t)
         print(f'chugo run: error: {summary["reason"]}' + (f' ({detail})' if detail else ''),
@@ -531,11 +616,67 @@ def run(args) -> int:
     if code == 130:
         print('chugo run: interrupted; every process stopped', file=sys.stderr)
         return 130
-    print(f'chugo run {args.scenario} --controller {args.controller}: {summary["outcome"]}'
+    if not live:
+        _print_summary(args, summary)
+    return 0
+
+
+def _print_summary(args, summary) -> None:
+    seed = f' seed {summary["seed"]}' if getattr(args, 'seeds', None) is not None else ''
+    print(f'chugo run {args.scenario} --controller {args.controller}{seed}: '
+          f'{summary["outcome"]}'
           + (f' ({summary["reason"]})' if summary['reason'] else '')
           + f' at t = {summary.get("t_s")} s sim, progress {summary.get("progress_m")} m, '
-          f'missed cycles {summary.get("missed_cycles")}, wall {summary["wall_s"]:.1f} s')
-    return 0
+          f'missed cycles {summary.get("missed_cycles")}, wall {summary["wall_s"]:.1f} s',
+          flush=True)
+
+
+def _wait_for_end(watcher, graph, start, timeout_s, episode) -> None:
+    """Spin until the scenario status (of ``episode``, if given) reports an end."""
+    while True:
+        watcher.spin(0.1)
+        current = episode is None or watcher.values.get('episode', '0') == episode
+        outcome, _ = _outcome(watcher.status)
+        if current and watcher.status is not None and outcome != 'running':
+            return
+        dead = graph.exited()
+        if dead:
+            if 'vehicle_sim' in dead and watcher.status and outcome != 'running':
+                return
+            raise ChugoError(f'process(es) exited early: {dead}')
+        if time.monotonic() - start > timeout_s:
+            raise ChugoError(f'no scenario end within --timeout {timeout_s:g} s')
+
+
+def _next_episode(watcher, graph, seed: int, record, recorder, listeners: int) -> None:
+    """Cross the episode boundary on a live graph (docs/nodes.md, "Episodes").
+
+    The last answers drain; the recorder (if any) closes its bag; the driver, then every
+    control node (``~/reset``) forget the episode; the simulator gets the next seed; a new
+    recorder starts on the next bag. The caller then waits for the graph and calls
+    ``/vehicle_sim/reset_episode``.
+    """
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+    watcher.spin(0.3)
+    if recorder is not None:
+        graph.stop(names=('bag_recorder',))
+        # the graph forgets the old recorder before the new one may count as matched
+        _wait(lambda: watcher.subscribers('wheel_states') < listeners, watcher, graph, 10.0,
+              'the stopped bag_recorder stays in the graph')
+    watcher.new_episode()
+    for name in CONTROL_NODES:
+        response = watcher.call(Trigger, f'/{name}/reset', Trigger.Request())
+        if not response.success:
+            raise ChugoError(f'{name} did not reset: {response.message}')
+    request = SetParameters.Request(parameters=[Parameter('seed', value=seed)
+                                                .to_parameter_msg()])
+    result = watcher.call(SetParameters, '/vehicle_sim/set_parameters', request).results[0]
+    if not result.successful:
+        raise ChugoError(f'vehicle_sim refused seed {seed}: {result.reason}')
+    if recorder is not None:
+        graph.start('bag_recorder', recorder + ['-p', f'output:={record}'])
 
 
 def _wait(predicate, watcher, graph, timeout_s, why) -> None:

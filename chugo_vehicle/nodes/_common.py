@@ -13,6 +13,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import ParamSpec
@@ -128,6 +129,26 @@ def load_vehicle_param(node):
     """Declare ``vehicle_description`` and load it (ChugoError on failure)."""
     path = declare_all(node, [vehicle_spec()])['vehicle_description']
     return load_vehicle(path or config_path('vehicle.yaml'))
+
+
+def offer_reset(node, reset: Callable[[], None]):
+    """Serve ``~/reset`` (std_srvs/Trigger): the episode boundary of the reset contract.
+
+    ``reset`` returns the node to its state right after construction for everything a
+    sample touches (stamp guards, filters, estimators, controller memory); parameters and
+    diagnostics counters stay. The reply says so, or why it failed.
+    """
+    def callback(request, response):
+        try:
+            reset()
+        except ChugoError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message = True, f'{node.get_name()}: reset'
+        node.get_logger().info('episode reset')
+        return response
+
+    return node.create_service(Trigger, '~/reset', callback)
 
 
 # ---------------------------------------------------------------- message checks

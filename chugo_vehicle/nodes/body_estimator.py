@@ -24,8 +24,8 @@ from chugo_vehicle.core.params import estimator_settings, estimator_specs
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
-                                         float_array, load_vehicle_param, named_values, OK,
-                                         on_parameter_change, stamp_to_s, WARN)
+                                         float_array, load_vehicle_param, named_values,
+                                         offer_reset, OK, on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Samples kept per input stream while waiting for the other two of the same stamp.
@@ -78,6 +78,7 @@ class BodyEstimator(Node):
                                  CONTROL_QOS)
         self.create_subscription(Vector3Stamped, 'body_tilt', self._on_tilt, CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
+        offer_reset(self, self.reset_episode)
 
     def _apply(self, settings):
         if settings.estimator != self.settings.estimator:
@@ -167,6 +168,15 @@ class BodyEstimator(Node):
             self._update(wheels, joints, tilt)
         for _ in range(done):
             self._wheels.popleft()
+
+    def reset_episode(self):
+        """Forget every stream's timeline and samples (the episode boundary, ``~/reset``)."""
+        for guard in self._stamps.values():
+            guard.reset()
+        for buffer in (self._joints, self._tilt, self._wheels):
+            buffer.clear()
+        self._last_values = None
+        self._restart()
 
     def _restart(self):
         """Start over on a new timeline of wheel samples (the stamp policy's restart)."""

@@ -29,8 +29,8 @@ from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, Referen
 from chugo_vehicle.core.params import reference_settings, reference_specs
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
-                                         float_array, load_vehicle_param, named_values, OK,
-                                         on_parameter_change, stamp_to_s, WARN)
+                                         float_array, load_vehicle_param, named_values,
+                                         offer_reset, OK, on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Stamped commands kept while waiting for the sample they take effect at.
@@ -59,6 +59,7 @@ class ReferenceGenerator(Node):
         self._last_t = None
         self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._pub = self.create_publisher(JointState, 'wheel_references', CONTROL_QOS)
+        offer_reset(self, self.reset_episode)
         if self.settings.use_stamped_cmd_vel:
             self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,
                                      COMMAND_QOS)
@@ -71,6 +72,19 @@ class ReferenceGenerator(Node):
                                  lambda m: self._on_configuration(m, oracle=True),
                                  CONTROL_QOS)
         self.diag.values['model'] = self.settings.model.value
+
+    def reset_episode(self):
+        """Forget the timeline, the commands and the rate limiter (``~/reset``).
+
+        The driver sends its first command of the next episode after this, as on a fresh
+        graph.
+        """
+        self._stamps.reset()
+        self._cmd = None
+        self._stamped.clear()
+        self._last_twist = None
+        self._last_t = None
+        self._last_ratios = None
 
     def _apply(self, settings):
         self.settings = settings

@@ -16,8 +16,8 @@ from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
-                                         float_array, named_values, OK, on_parameter_change,
-                                         stamp_to_s, WARN)
+                                         float_array, named_values, offer_reset, OK,
+                                         on_parameter_change, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Output joint (or tilt axis) fed by each channel.
@@ -46,6 +46,12 @@ class SensorBridge(Node):
         self._joints_msg = JointState(name=['joint_1', 'joint_2'])
         self._tilt_msg = Vector3Stamped()
         self._tilt_msg.header.frame_id = 'base_link'
+        offer_reset(self, self.reset_episode)
+
+    def reset_episode(self):
+        """Forget the timeline and the filters (the episode boundary, ``~/reset``)."""
+        self._stamps.reset()
+        self._make_filters()
 
     def _make_filters(self):
         self._filters = {ch: AngleFilter(self.settings.filter_time_constant_s,

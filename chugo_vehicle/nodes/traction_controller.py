@@ -41,9 +41,9 @@ from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
-                                         float_array, load_vehicle_param, named_values, OK,
-                                         on_parameter_change, stamp_to_s, steady_clock,
-                                         WARN)
+                                         float_array, load_vehicle_param, named_values,
+                                         offer_reset, OK, on_parameter_change, stamp_to_s,
+                                         steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 
@@ -93,6 +93,7 @@ class TractionController(Node):
         self.create_timer(min(self.settings.sensor_timeout_s / 2.0, 0.1), self._on_watchdog,
                           clock=steady_clock())
         self._update_values()
+        offer_reset(self, self.reset_episode)
 
     def _apply(self, settings):
         self.pid.set_gains(settings.gains)
@@ -216,6 +217,15 @@ class TractionController(Node):
             self._pending = (t, omega, msg.header,
                              time.monotonic() + self.settings.reference_wait_s, prev)
             self._wait_timer.reset()
+
+    def reset_episode(self):
+        """Forget the timelines, references and controller memory (``~/reset``)."""
+        self._wait_timer.cancel()
+        self._restart()
+        self._wheel_stamps.reset()
+        self._last_demand = None
+        self._last_arrival = None
+        self._zeroed = False
 
     def _restart(self):
         """Start over on a new timeline of wheel samples (the stamp policy's restart)."""

@@ -29,14 +29,16 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, named_values,
                                          ns_to_stamp, stamp_to_ns, steady_clock)
 from chugo_vehicle.nodes._main import run_node
-from chugo_vehicle.sim.node_params import (body_twist, build_simulator, MODES, param_specs,
-                                           PARAMETERS, SimNodeParams, validate)
+from chugo_vehicle.sim.node_params import (body_twist, build_simulator, EPISODE_PARAMETERS,
+                                           MODES, param_specs, PARAMETERS, SimNodeParams,
+                                           validate)
 from chugo_vehicle.sim.simulator import RunState
 
 __all__ = ['MODES', 'PARAMETERS', 'SimNodeParams', 'VehicleSimNode', 'build_simulator',
@@ -57,13 +59,9 @@ class VehicleSimNode(Node):
         self.params = validate(declare_all(self, param_specs()))
         self.add_on_set_parameters_callback(self._refuse_changes)
         self.sim = build_simulator(self.params)
-        self.missed_cycles = 0
-        self.rejected_commands = 0
-        self.stale_commands = 0       # valid, but answering an older sample
-        self.missed_cmd_vel = 0       # promised driver commands that did not come
-        self._torque_ready = False    # lockstep: this sample's torques are applied
-        self._cmd_stamps = set()      # stamps [ns] of driver commands received
-        self._ended_published = False
+        self.episode = 0              # episodes started by ~/reset_episode
+        self._exit_timer = None
+        self._new_episode()
         reliable, latched = CONTROL_QOS, LATCHED_QOS
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', reliable)
         self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
@@ -103,6 +101,53 @@ class VehicleSimNode(Node):
         self._graph_ready_since = None
         self._start_timer = self.create_timer(0.02, self._on_start_timer,
                                               clock=self._steady)
+        self.create_service(Trigger, '~/reset_episode', self._on_reset_episode)
+
+    def _new_episode(self):
+        """Zero the per-episode counters and the lockstep state."""
+        self.missed_cycles = 0
+        self.rejected_commands = 0
+        self.stale_commands = 0       # valid, but answering an older sample
+        self.missed_cmd_vel = 0       # promised driver commands that did not come
+        self._torque_ready = False    # lockstep: this sample's torques are applied
+        self._cmd_stamps = set()      # stamps [ns] of driver commands received
+        self._ended_published = False
+
+    def _on_reset_episode(self, request, response):
+        """Start a new episode from the current parameters (``~/reset_episode``).
+
+        The simulator is rebuilt exactly as at start-up, so an episode on a live node equals
+        the same episode on a fresh one; sample 0 goes out as at start-up (once the readers
+        are matched). A parameter set that does not build (an unknown scenario or profile,
+        say) is refused with the reason and the current simulator stays.
+        """
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        try:
+            params = validate(values)
+            sim = build_simulator(params)
+        except ChugoError as exc:
+            response.success, response.message = False, f'episode refused: {exc}'
+            self.get_logger().warn(response.message)
+            return response
+        self._start_timer.cancel()
+        self._timer.cancel()
+        if self._exit_timer is not None:
+            self._exit_timer.cancel()
+        self.sim.close()
+        self.sim, self.params = sim, params
+        self.episode += 1
+        self._new_episode()
+        self._desc_pub.publish(String(data=self.sim.urdf))
+        self.get_logger().info(
+            f'episode {self.episode}: scenario {sim.scenario.name}, profile '
+            f'{sim.config.profile} (wheel mu {sim.config.wheel_mu}), seed {params.seed}')
+        self._graph_deadline = time.monotonic() + (
+            params.graph_wait_s if params.mode == 'lockstep' else 0.0)
+        self._graph_ready_since = None
+        self._start_timer.reset()
+        response.success = True
+        response.message = f'episode {self.episode} started'
+        return response
 
     def _on_start_timer(self):
         now = time.monotonic()
@@ -127,10 +172,17 @@ class VehicleSimNode(Node):
         self._timer.reset()
 
     def _refuse_changes(self, changes):
-        names = [p.name for p in changes if p.name in PARAMETERS]
+        names = [p.name for p in changes
+                 if p.name in PARAMETERS and p.name not in EPISODE_PARAMETERS]
         if names:
             return SetParametersResult(successful=False,
                                        reason=f'{names} are read at start only')
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values.update({p.name: p.value for p in changes if p.name in PARAMETERS})
+        try:
+            validate(values)
+        except (ChugoError, TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     # -------------------------------------------------------------- commands
@@ -255,7 +307,7 @@ class VehicleSimNode(Node):
                   'rejected_commands': str(self.rejected_commands),
                   'stale_commands': str(self.stale_commands),
                   'missed_cmd_vel': str(self.missed_cmd_vel),
-                  'wheel_mu': f'{self.sim.config.wheel_mu:g}'}
+                  'wheel_mu': f'{self.sim.config.wheel_mu:g}', 'episode': str(self.episode)}
         msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         self._status_pub.publish(msg)
 

@@ -21,6 +21,10 @@ from chugo_vehicle.sim.config import load_scenario, load_sim_config
 from chugo_vehicle.sim.simulator import VehicleSimulator
 
 MODES = ('lockstep', 'realtime')
+#: What may change between episodes on a live node (set them, then call ``~/reset_episode``);
+#: every other parameter is read at start only.
+EPISODE_PARAMETERS = ('scenario', 'profile', 'seed', 'step_height_m', 'slope_angle_deg',
+                      'slope_height_m', 'wheel_model', 'wheel_mu_static', 'wheel_mu_kinetic')
 
 
 @dataclass(frozen=True)
