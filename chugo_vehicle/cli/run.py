@@ -34,6 +34,11 @@ CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
 CONTROLLERS = MODEL_NAMES
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
 CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
+#: The streams the live-graph boundary waits for the next recorder on (the control path).
+RECORDED_TOPICS = ('wheel_states', 'analog_inputs', 'passive_joint_states', 'body_tilt',
+                   'body_configuration', 'wheel_references', 'wheel_effort_commands',
+                   'sim/odom', 'sim/body_configuration', 'sim/wheel_ground_truth',
+                   'sim/scenario_status')
 CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
 
 
@@ -560,8 +565,7 @@ def run(args) -> int:
                 summaries.append(summary)
                 summary = dict(summary, seed=seed)
                 record = _episode_bag(args.record, seed) if record else None
-                _next_episode(watcher, graph, seed, record, recorder if record else None,
-                              listeners)
+                _next_episode(watcher, graph, seed, record, recorder if record else None)
                 wait_for_graph()
                 response = watcher.call(Trigger, '/vehicle_sim/reset_episode',
                                         Trigger.Request())
@@ -648,7 +652,7 @@ def _wait_for_end(watcher, graph, start, timeout_s, episode) -> None:
             raise ChugoError(f'no scenario end within --timeout {timeout_s:g} s')
 
 
-def _next_episode(watcher, graph, seed: int, record, recorder, listeners: int) -> None:
+def _next_episode(watcher, graph, seed: int, record, recorder) -> None:
     """Cross the episode boundary on a live graph (docs/nodes.md, "Episodes").
 
     The last answers drain; the recorder (if any) closes its bag; the driver, then every
@@ -661,10 +665,12 @@ def _next_episode(watcher, graph, seed: int, record, recorder, listeners: int) -
     from std_srvs.srv import Trigger
     watcher.spin(0.3)
     if recorder is not None:
+        # every topic the recorder reads must have it back before the next sample 0
+        before = {t: watcher.subscribers(t) for t in RECORDED_TOPICS}
         graph.stop(names=('bag_recorder',))
         # the graph forgets the old recorder before the new one may count as matched
-        _wait(lambda: watcher.subscribers('wheel_states') < listeners, watcher, graph, 10.0,
-              'the stopped bag_recorder stays in the graph')
+        _wait(lambda: all(watcher.subscribers(t) < n for t, n in before.items()), watcher,
+              graph, 10.0, 'the stopped bag_recorder stays in the graph')
     watcher.new_episode()
     for name in CONTROL_NODES:
         response = watcher.call(Trigger, f'/{name}/reset', Trigger.Request())
@@ -677,6 +683,8 @@ def _next_episode(watcher, graph, seed: int, record, recorder, listeners: int) -
         raise ChugoError(f'vehicle_sim refused seed {seed}: {result.reason}')
     if recorder is not None:
         graph.start('bag_recorder', recorder + ['-p', f'output:={record}'])
+        _wait(lambda: all(watcher.subscribers(t) >= n for t, n in before.items()), watcher,
+              graph, 30.0, 'the next bag_recorder did not come up')
 
 
 def _wait(predicate, watcher, graph, timeout_s, why) -> None:
