@@ -6,7 +6,9 @@ side by side in one run:
 
 1. ``graph``: a fresh ``chugo run`` per episode (five processes, DDS discovery, recorded
    bag, read back) — runs per hour and simulated s per wall s *including start-up*;
-2. ``core``: the same episode in-process (:mod:`chugo_vehicle.eval.pipeline`), ``run_many``
+2. ``live``: the same episodes on one live graph (``run_many(..., 'live')``: one
+   ``chugo run --seeds``, a bag per episode, read back) — its start-up included once;
+3. ``core``: the same episode in-process (:mod:`chugo_vehicle.eval.pipeline`), ``run_many``
    with 1 and 2 jobs (2 spawned workers, their start-up included).
 
 Results: ``bench/results/throughput.json``. Run:
@@ -60,6 +62,20 @@ def time_graph(n: int) -> dict:
             'rtf_with_startup': round(sum(sims) / sum(walls), 3)}
 
 
+def time_live(n: int) -> dict:
+    """Time ``n`` episodes on one live graph (start-up included)."""
+    start, cpu = time.monotonic(), _children_cpu_s() + time.process_time()
+    results = run_many(specs(n), 'live', jobs=1)
+    wall = time.monotonic() - start
+    cpu = _children_cpu_s() + time.process_time() - cpu
+    sims = [r.t_end_s or 0.0 for r in results]
+    return {'runs': n, 'wall_s': round(wall, 2),
+            'per_run_wall_s': [round(r.wall_s, 2) for r in results], 'sim_s': sims,
+            'outcomes': [r.outcome for r in results], 'cpu_s_per_run': round(cpu / n, 2),
+            'runs_per_hour': round(3600.0 * n / wall, 1),
+            'rtf_with_startup': round(sum(sims) / wall, 3)}
+
+
 def _children_cpu_s() -> float:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
@@ -86,15 +102,19 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--graph-runs', type=int, default=3)
     parser.add_argument('--core-runs', type=int, default=6)
+    parser.add_argument('--live-runs', type=int, default=4)
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
+    live = time_live(args.live_runs)
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
     out = {
         'machine': cpu_model(),
         'episode': 'step 0.09 m, climbing profile, proposed, lockstep, 100 Hz control',
         'runs_per_hour_fresh_graph': graph['runs_per_hour'],
+        'runs_per_hour_live_graph': live['runs_per_hour'],
+        'rtf_with_startup_live_graph': live['rtf_with_startup'],
         'runs_per_hour_core': core1['runs_per_hour'],
         'rtf_with_startup': graph['rtf_with_startup'],
         'rtf_core': core1['rtf'],
@@ -103,12 +123,15 @@ def main() -> int:
         'core_over_graph': round(core1['runs_per_hour'] / graph['runs_per_hour'], 1),
         # CPU seconds per run (all processes): what the runs cost whatever the load
         'cpu_s_per_run_graph': graph['cpu_s_per_run'],
+        'cpu_s_per_run_live_graph': live['cpu_s_per_run'],
         'cpu_s_per_run_core': core1['cpu_s_per_run'],
         'load_average_start': round(load_start, 2),
         'load_average_end': round(os.getloadavg()[0], 2),
-        'detail': {'graph': graph, 'core_jobs_1': core1, 'core_jobs_2': core2},
+        'detail': {'graph': graph, 'live_graph': live, 'core_jobs_1': core1,
+                   'core_jobs_2': core2},
         'command': 'nice -n 10 .venv/bin/python bench/throughput.py '
-                   f'--graph-runs {args.graph_runs} --core-runs {args.core_runs}',
+                   f'--graph-runs {args.graph_runs} --live-runs {args.live_runs} '
+                   f'--core-runs {args.core_runs}',
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / 'throughput.json').write_text(json.dumps(out, indent=2) + '\n')

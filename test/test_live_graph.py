@@ -153,3 +153,17 @@ def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
     key = ('wheel_effort_commands', 'effort')
     shared = set(first[key]) & set(second[key])
     assert any(not np.array_equal(first[key][s], second[key][s]) for s in shared)
+
+
+@pytest.mark.slow
+def test_live_engine_measures_what_the_graph_engine_measures():
+    """``run_many(..., 'live')``: two episodes on one graph measure as two fresh graphs."""
+    from chugo_vehicle.eval.episode import EpisodeSpec, run_many
+    specs = [EpisodeSpec('step', 'proposed', 'climbing', seed, height_m=0.09)
+             for seed in (2, 5)]
+    live = run_many(specs, 'live', jobs=1)
+    fresh = run_many(specs, 'graph', jobs=1)
+    for a, b in zip(live, fresh):
+        assert a.outcome == b.outcome == 'success', (a.reason, b.reason)
+        assert a.spec == b.spec and a.slip and a.slip == b.slip
+        assert a.disturbance == b.disturbance

@@ -16,7 +16,7 @@ Engines return the same :class:`EpisodeResult`, so the statistics never know whi
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 import os
@@ -31,7 +31,7 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.metrics import evaluate
 
 #: The engines :func:`run_episode` knows.
-ENGINES = ('graph', 'core')
+ENGINES = ('graph', 'core', 'live')
 #: Samples before this time are the start-up transient and not measured [s].
 T_START_S = 0.5
 
@@ -131,9 +131,6 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
 
     ``env``: the child's environment (default: this process's).
     """
-    from chugo_vehicle.core.vehicle import load_vehicle
-    from chugo_vehicle.eval.series import configuration_error, load_run
-    from chugo_vehicle.paths import config_path
     with tempfile.TemporaryDirectory(prefix='chugo_episode_') as tmp:
         summary_path = Path(tmp) / 'summary.json'
         bag = record if record is not None else (Path(tmp) / 'bag' if measure else None)
@@ -152,23 +149,80 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         if proc.returncode != 0 and not summary:
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
             return EpisodeResult(spec, 'error', tail[0], wall_s=wall)
-        result = EpisodeResult(spec, summary.get('outcome') or 'error',
-                               summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
-                               bag=str(record) if record is not None else None)
-        for key in ('domain_id', 'missed_cycles', 'missed_cmd_vel'):
-            if summary.get(key) is not None:
-                result.extra[key] = summary[key]
-        if summary.get('alpha_error'):
-            result.extra['alpha_error'] = summary['alpha_error']
-        if bag is not None and measure and result.outcome != 'error':
-            try:
-                run = load_run(bag, load_vehicle(config_path('vehicle.yaml')))
-                result.slip, result.disturbance, extra = measures(run.series)
-                result.extra.update(extra)
-                result.extra['configuration_error'] = configuration_error(run)
-            except ChugoError as exc:
-                result.extra['measure_error'] = str(exc)
-        return result
+        return _graph_result(spec, summary, wall, bag if measure else None,
+                             str(record) if record is not None else None)
+
+
+def _graph_result(spec: EpisodeSpec, summary: dict, wall: float, bag: Path | None,
+                  kept: str | None) -> EpisodeResult:
+    """Return the result of one ``chugo run`` episode from its summary (and its bag)."""
+    from chugo_vehicle.core.vehicle import load_vehicle
+    from chugo_vehicle.eval.series import configuration_error, load_run
+    from chugo_vehicle.paths import config_path
+    result = EpisodeResult(spec, summary.get('outcome') or 'error',
+                           summary.get('reason', ''), _t_s(summary.get('t_s')), wall,
+                           bag=kept)
+    for key in ('domain_id', 'missed_cycles', 'missed_cmd_vel'):
+        if summary.get(key) is not None:
+            result.extra[key] = summary[key]
+    if summary.get('alpha_error'):
+        result.extra['alpha_error'] = summary['alpha_error']
+    if bag is not None and result.outcome != 'error':
+        try:
+            run = load_run(bag, load_vehicle(config_path('vehicle.yaml')))
+            result.slip, result.disturbance, extra = measures(run.series)
+            result.extra.update(extra)
+            result.extra['configuration_error'] = configuration_error(run)
+        except ChugoError as exc:
+            result.extra['measure_error'] = str(exc)
+    return result
+
+
+def run_live(specs: Sequence[EpisodeSpec], *, measure: bool = True, timeout_s: float = 600.0,
+             env: dict | None = None) -> list[EpisodeResult]:
+    """Run specs that differ only in their seed as episodes of one live graph.
+
+    One ``chugo run --seeds`` (docs/nodes.md, "Episodes on a live graph"); each episode is
+    measured from its own bag as :func:`run_graph` measures it. ``wall_s`` of the first
+    episode includes the graph's start-up.
+    """
+    specs = list(specs)
+    if len({_graph_key(s) for s in specs}) > 1:
+        raise ChugoError('run_live: the specs of one graph may differ in their seed only')
+    if len({s.seed for s in specs}) != len(specs):
+        raise ChugoError('run_live: every episode of one graph needs a seed of its own')
+    with tempfile.TemporaryDirectory(prefix='chugo_live_') as tmp:
+        summary_path, bags = Path(tmp) / 'summary.json', Path(tmp) / 'bags'
+        argv = [_chugo(), 'run', *run_argv(specs[0]), '--summary-json', str(summary_path),
+                '--seeds', ','.join(str(s.seed) for s in specs)]
+        if measure:
+            argv += ['--record', str(bags)]
+        start = time.monotonic()
+        try:
+            proc = subprocess.run(argv, capture_output=True, text=True,
+                                  timeout=timeout_s * len(specs),
+                                  env=dict(os.environ) if env is None else env)
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
+            reason = tail[0] if proc.returncode != 0 else 'no summary'
+        except subprocess.TimeoutExpired:
+            reason = f'no end after {timeout_s * len(specs):.0f} s wall'
+        wall = time.monotonic() - start
+        summaries = json.loads(summary_path.read_text()) if summary_path.exists() else []
+        results = []
+        for index, spec in enumerate(specs):
+            summary = summaries[index] if index < len(summaries) else {}
+            if not summary:
+                results.append(EpisodeResult(spec, 'error', reason, wall_s=wall))
+                continue
+            bag = bags / f'seed_{spec.seed}' if measure else None
+            results.append(_graph_result(spec, summary, float(summary.get('wall_s') or wall),
+                                         bag, None))
+        return results
+
+
+def _graph_key(spec: EpisodeSpec) -> tuple:
+    """Return what one live graph fixes: everything but the seed."""
+    return tuple(run_argv(replace(spec, seed=0)))
 
 
 def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = False,
@@ -269,6 +323,8 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
         if progress is not None:
             progress(state['done'], len(specs), state['failures'], result)
 
+    if engine == 'live':
+        return _run_many_live(specs, jobs, finish, results, kwargs)
     if engine == 'graph':
         kwargs = dict(kwargs)
         if jobs > 1:
@@ -289,6 +345,43 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
         again = _pool_round(specs, [index], engine, 1, runner, kwargs, finish)
         if again:
             finish(index, EpisodeResult(specs[index], 'error', 'the worker process died'))
+    return results
+
+
+def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
+    """Run specs on at most ``jobs`` live graphs at a time, one per group of equal specs."""
+    groups: dict[tuple, list[int]] = {}
+    for index, spec in enumerate(specs):
+        groups.setdefault(_graph_key(spec), []).append(index)
+    batches = []
+    for indices in groups.values():     # each group split over the jobs, seeds kept apart
+        size = max(1, -(-len(indices) // jobs))
+        seen: list[list[int]] = []
+        for index in indices:
+            batch = next((b for b in seen if len(b) < size and
+                          all(specs[i].seed != specs[index].seed for i in b)), None)
+            if batch is None:
+                batch = []
+                seen.append(batch)
+            batch.append(index)
+        batches += seen
+    kwargs = dict(kwargs)
+    if jobs > 1:
+        kwargs.setdefault('env', _graph_env())
+
+    def one(batch):
+        try:
+            return run_live([specs[i] for i in batch], **kwargs)
+        except Exception as exc:     # noqa: B902 - a graph's failure is reported, not raised
+            return [EpisodeResult(specs[i], 'error', f'{type(exc).__name__}: {exc}')
+                    for i in batch]
+
+    from concurrent.futures import as_completed, ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(one, batch): batch for batch in batches}
+        for future in as_completed(futures):
+            for index, result in zip(futures[future], future.result()):
+                finish(index, result)
     return results
 
 
