@@ -273,6 +273,9 @@ def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeRe
         return run_graph(spec, **kwargs)
     if engine == 'core':
         return run_core(spec, **kwargs)
+    if engine == 'live':
+        kwargs.pop('record', None)
+        return run_live([spec], **kwargs)[0]
     raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
 
 
@@ -301,7 +304,9 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
     ``core``: a pool of ``jobs`` spawned worker processes (also for 1 job, so that a run
     that crashes its interpreter takes no other result with it).
     ``graph``: ``jobs`` concurrent ``chugo run`` processes, each reserving a ROS domain of its
-    own (``CHUGO_DOMAIN_ID`` is not passed on). A run that raises, or whose worker process
+    own (``CHUGO_DOMAIN_ID`` is not passed on). ``live``: the specs that differ only in
+    their seed share live graphs, at most ``jobs`` at a time (:func:`run_live`; no
+    ``runner``). A run that raises, or whose worker process
     dies, is an ``error`` result with the reason; a died worker's other runs are retried
     once, each in a worker of its own. ``progress(done, total, failures, result)`` is called
     in this process after every run. ``runner(spec, engine, kwargs)`` replaces the runner
@@ -312,6 +317,7 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
     if jobs < 1:
         raise ChugoError(f'jobs must be >= 1, got {jobs}')
     specs = list(specs)
+    custom_runner = runner is not None
     runner = runner or _run_one
     results: list[EpisodeResult | None] = [None] * len(specs)
     state = {'done': 0, 'failures': 0}
@@ -324,6 +330,9 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
             progress(state['done'], len(specs), state['failures'], result)
 
     if engine == 'live':
+        if custom_runner:
+            raise ChugoError('the live engine runs its batches itself (no runner): '
+                             'chugo experiment does not drive live graphs yet')
         return _run_many_live(specs, jobs, finish, results, kwargs)
     if engine == 'graph':
         kwargs = dict(kwargs)
