@@ -576,6 +576,8 @@ def run(args) -> int:
             else:
                 episode_start = start
             _wait_for_end(watcher, graph, start, args.timeout, str(episode) if live else None)
+            if record:
+                watcher.spin(0.3)   # the last sample's answers reach the bag before it closes
             outcome, reason = _outcome(watcher.status)
             summary.update(outcome=outcome, reason=reason, status=watcher.status,
                            **{k: watcher.values.get(k) for k in
@@ -655,15 +657,14 @@ def _wait_for_end(watcher, graph, start, timeout_s, episode) -> None:
 def _next_episode(watcher, graph, seed: int, record, recorder) -> None:
     """Cross the episode boundary on a live graph (docs/nodes.md, "Episodes").
 
-    The last answers drain; the recorder (if any) closes its bag; the driver, then every
-    control node (``~/reset``) forget the episode; the simulator gets the next seed; a new
-    recorder starts on the next bag. The caller then waits for the graph and calls
+    The recorder (if any) closes its bag (the last answers have drained into it); the
+    driver, then every control node (``~/reset``) forget the episode; the simulator gets the
+    next seed; a new recorder starts on the next bag. The caller then waits for the graph and calls
     ``/vehicle_sim/reset_episode``.
     """
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
-    watcher.spin(0.3)
     if recorder is not None:
         # every topic the recorder reads must have it back before the next sample 0
         before = {t: watcher.subscribers(t) for t in RECORDED_TOPICS}
