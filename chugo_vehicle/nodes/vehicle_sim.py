@@ -14,6 +14,9 @@ In lockstep, sample 0 waits (at most ``graph_wait_s``) until every expected read
 lost to discovery; with ``lockstep_cmd_period_s`` a sample that crosses a multiple of that
 period also waits for the driver's ``cmd_vel`` stamped with it. When the scenario ends the
 final status is published and, with ``exit_on_end``, the node shuts down (exit code 0).
+``~/reset_episode`` (std_srvs/Trigger) starts a new episode from the episode parameters
+(docs/nodes.md, "Episodes on a live graph"). Parameters, their validation and the simulator
+they build: ``sim/node_params.py`` (ROS-free).
 """
 from __future__ import annotations
 
