@@ -5,6 +5,7 @@ import array
 import time
 from typing import Callable, Sequence
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -12,6 +13,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import ParamSpec
@@ -34,6 +36,16 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 def stamp_to_s(stamp) -> float:
     """Return a builtin_interfaces/Time as float seconds (the stamp policy's conversion)."""
     return stamp_seconds(stamp.sec, stamp.nanosec)
+
+
+def stamp_to_ns(stamp) -> int:
+    """Return a builtin_interfaces/Time as integer nanoseconds (exact, for lockstep matching)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Return integer nanoseconds (>= 0) as a builtin_interfaces/Time."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def steady_clock() -> Clock:
@@ -117,6 +129,26 @@ def load_vehicle_param(node):
     """Declare ``vehicle_description`` and load it (ChugoError on failure)."""
     path = declare_all(node, [vehicle_spec()])['vehicle_description']
     return load_vehicle(path or config_path('vehicle.yaml'))
+
+
+def offer_reset(node, reset: Callable[[], None]):
+    """Serve ``~/reset`` (std_srvs/Trigger): the episode boundary of the reset contract.
+
+    ``reset`` returns the node to its state right after construction for everything a
+    sample touches (stamp guards, filters, estimators, controller memory); parameters and
+    diagnostics counters stay. The reply says so, or why it failed.
+    """
+    def callback(request, response):
+        try:
+            reset()
+        except ChugoError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message = True, f'{node.get_name()}: reset'
+        node.get_logger().info('episode reset')
+        return response
+
+    return node.create_service(Trigger, '~/reset', callback)
 
 
 # ---------------------------------------------------------------- message checks
