@@ -44,9 +44,14 @@ vehicle_sim:
           wheel_mu_static: 0.4
           wheel_mu_kinetic: 0.3
         calibrated:
-          description: provisional (mu_k = 0.75 mu_s); to be set by the calibration on the baseline
-          wheel_mu_static: 1.0
-          wheel_mu_kinetic: 0.75
+          # chugo experiment --calibrate --engine core --runs 8 --mu-grid 0.9,1.0,1.05,1.1,1.15,1.2,1.3
+          #   --heights 0.06,...,0.13 (2026-12-16, bench/results/calibration/): no friction makes
+          #   fixed top out at 96 mm (its limit jumps from < 60 mm to 125 mm between mu_s 1.05 and
+          #   1.2), so this is the fallback: the smallest mu_s at which fixed climbs 0.09 m in half
+          #   the runs (38 % of 8 at 1.10, 75 % at 1.15: 50 % interpolated at 1.117).
+          description: smallest friction at which fixed references climb 0.09 m in half the runs (docs/evaluation.md, Calibration)
+          wheel_mu_static: 1.1167
+          wheel_mu_kinetic: 0.8375
         climbing:
           description: friction well above the step-climbing threshold, for functional tests and examples
           wheel_mu_static: 1.2

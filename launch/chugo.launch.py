@@ -44,7 +44,7 @@ def generate_launch_description():
         DeclareLaunchArgument('controller', default_value='proposed',
                               description='proposed | fixed | oracle | traction'),
         DeclareLaunchArgument('seed', default_value='0'),
-        DeclareLaunchArgument('profile', default_value='climbing',
+        DeclareLaunchArgument('profile', default_value='calibrated',
                               description='physics profile of config/sim.yaml'),
         *nodes,
     ])

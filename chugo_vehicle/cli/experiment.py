@@ -30,10 +30,10 @@ from chugo_vehicle.eval.results import aggregate, machine, STEP_HEIGHT_M, step_l
 #: Every controller mode the experiment accepts (DESIGN.md).
 MODES = ('fixed', 'proposed', 'oracle', 'traction')
 #: The modes run when ``--modes`` is not given.
-DEFAULT_MODES = ('fixed', 'proposed', 'oracle')
+DEFAULT_MODES = ('fixed', 'proposed', 'oracle', 'traction')
 SCENARIOS = ('flat', 'slope', 'step')
 #: The simulator profile of config/sim.yaml the evaluation runs at unless told otherwise.
-DEFAULT_PROFILE = 'climbing'
+DEFAULT_PROFILE = 'calibrated'
 DEFAULT_RUNS = 8
 #: Step-limit grid [m]: 0.06 … 0.13 every 0.01 m.
 DEFAULT_HEIGHTS = tuple(round(0.06 + 0.01 * k, 3) for k in range(8))
@@ -69,7 +69,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--engine', default=ENGINES[0],
                         help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py)')
     parser.add_argument('--no-sweep', action='store_true', help='skip the step-limit curves')
-    parser.add_argument('--sweep-modes', default='fixed,proposed',
+    parser.add_argument('--sweep-modes', default='fixed,proposed,traction',
                         help='modes whose step-limit curve is measured')
     parser.add_argument('--heights', default=','.join(f'{h:g}' for h in DEFAULT_HEIGHTS),
                         help='comma-separated step heights of the curve [m]')
