@@ -47,7 +47,8 @@ def test_core_engine_runs_with_ros_unavailable():
         from chugo_vehicle.eval.pipeline import run_pipeline
         run = run_pipeline(['step', '--profile', 'climbing', '--controller', 'proposed'],
                            max_steps=30)
-        assert run.steps == 30 and len(run.topics['wheel_effort_commands']) == 31
+        # sample 0 is stamped 0: invalid under the stamp policy, unanswered (as in the graph)
+        assert run.steps == 30 and len(run.topics['wheel_effort_commands']) == 30
         assert not [m for m in sys.modules if m.split('.')[0] == 'rclpy']
         print('ok')
     """)

@@ -30,7 +30,8 @@ def _by_stamp(entries, field):
 
 # oracle is left out for time (13.6 s of simulation): its control streams are equal too, but
 # there the estimator is off the lockstep path and the graph's body_configuration stream
-# loses samples under load (docs/evaluation.md, "Engines").
+# loses samples under load (docs/evaluation.md, "Engines"). traction also checks the load
+# allocation: its torques come from the configuration stamped before each wheel sample.
 @pytest.mark.parametrize('controller', [c for c in CONTROLLERS if c != 'oracle'])
 def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller):
     spec = EpisodeSpec('step', controller, 'climbing', seed=3, height_m=0.09)

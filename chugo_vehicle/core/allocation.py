@@ -135,3 +135,16 @@ class TorqueAllocator:
                 if excess <= tolerance or not np.any(takers):
                     break
         return clipped
+
+
+def matched_configuration(configs, t: float, timeout_s: float):
+    """Return the configuration the allocation uses for the wheel sample at ``t`` [s].
+
+    ``configs``: (stamp [s], configuration) pairs in stamp order. The newest one stamped
+    strictly before ``t`` — the reference's rule — if it is at most ``timeout_s`` older;
+    else None (no fresh configuration: eq. (19) alone).
+    """
+    for stamp, value in reversed(configs):
+        if stamp < t:
+            return value if t - stamp <= timeout_s else None
+    return None

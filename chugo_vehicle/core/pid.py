@@ -151,3 +151,15 @@ class WheelPid:
         self._integral = np.where(winding, self._integral, candidate)
         self.last_c = c
         return PidOutput(torque_nm=out, raw_torque_nm=raw, c=c, error=error)
+
+
+def ramp_to_rest(reference: np.ndarray, decel_radps2: float, dt_s: float) -> np.ndarray:
+    """Return ``reference`` one step of ``dt_s`` [s] closer to rest at ``decel_radps2``.
+
+    One factor for all wheels (the largest |ω_ref| drops by decel·dt), so the direction of
+    travel is kept; 0 stays 0.
+    """
+    peak = float(np.max(np.abs(reference)))
+    if peak > 0.0:
+        return reference * (max(peak - decel_radps2 * dt_s, 0.0) / peak)
+    return reference

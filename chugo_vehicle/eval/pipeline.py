@@ -11,11 +11,12 @@ timing rules as in ``chugo run`` (lockstep):
    :class:`ConfigurationOdometry` (an exception in any drops the sample, as in the node);
 5. ``reference_generator``: the stamped command in effect at t (stamped before t; the
    first sample also takes one stamped at t; unstamped ones at once), its timeout,
-   :func:`limit_twist`, then K(q)·Ẋ from the estimate (``proposed``), FLAT (``fixed``) or
-   the simulator's truth (``oracle``);
+   :func:`limit_twist`, then K(q)·Ẋ from the estimate (``proposed``, ``traction``), FLAT
+   (``fixed``) or the simulator's truth (``oracle``);
 6. ``traction_controller``: the reference stamped strictly before t (in lockstep: the one
    computed from sample t−1), its timeout, dt from the previous answer, :class:`WheelPid`
-   with the common saturation c;
+   with the common saturation c; in ``traction`` (``allocation: load``) the raw torques
+   redistributed inside μ̂·N̂ from the configuration stamped strictly before t, then c;
 7. ``vehicle_sim``: :meth:`apply_torques`, :meth:`step` → sample t + period.
 
 Every stage checks its inputs as its node does and drops what the node drops; the graph then
@@ -41,8 +42,9 @@ import yaml
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
-from chugo_vehicle.core.params import (bridge_settings, bridge_specs, controller_settings,
-                                       controller_specs, estimator_settings, estimator_specs,
+from chugo_vehicle.core.params import (allocation_for, bridge_settings, bridge_specs,
+                                       controller_settings, controller_specs,
+                                       estimator_settings, estimator_specs,
                                        reference_settings, reference_specs)
 from chugo_vehicle.core.vehicle import load_vehicle, VehicleDescription
 from chugo_vehicle.eval.stages import (BridgeStage, ControllerStage, Driver, EstimatorStage,
@@ -53,7 +55,7 @@ from chugo_vehicle.paths import config_path
 #: changes what a node does (e.g. a torque allocation in the traction_controller) is added here, in
 #: :func:`node_overrides` and in the stage it changes, and to test/test_episode_engines.py;
 #: until then the core engine refuses it rather than run something else.
-CONTROLLERS = ('proposed', 'fixed', 'oracle')
+CONTROLLERS = ('proposed', 'fixed', 'oracle', 'traction')
 #: Node sections of config/controller.yaml, in the order of the chain.
 NODES = ('sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller')
 
@@ -65,6 +67,8 @@ def node_overrides(node: str, controller: str) -> dict:
     """
     if node == 'reference_generator':
         return {'model': controller, 'use_stamped_cmd_vel': True}
+    if node == 'traction_controller':
+        return {'allocation': allocation_for(controller)}
     return {}
 
 
@@ -199,7 +203,7 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
     bridge = BridgeStage(settings.bridge)
     estimator = EstimatorStage(vehicle, settings.estimator)
     reference = ReferenceStage(vehicle, settings.reference)
-    controller = ControllerStage(len(names), settings.controller)
+    controller = ControllerStage(vehicle, settings.controller)
     driver = Driver(_scenarios()[args.scenario], args.heading_gain, CMD_VEL_SIM_PERIOD_NS)
     topics = {k: [] for k in ('wheel_states', 'wheel_references', 'wheel_effort_commands',
                               'sim/wheel_ground_truth', 'sim/odom', 'body_configuration',
@@ -236,6 +240,7 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
             if omega_ref is not None:
                 topics['wheel_references'].append((ns, _js(names, velocity=omega_ref)))
             torque = controller.answer(t, omega)
+            controller.configuration(t, values)
             controller.reference(t, omega_ref)
             if torque is not None:
                 topics['wheel_effort_commands'].append((ns, _js(names, effort=torque)))
@@ -257,7 +262,7 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
                 'reference_dropped': reference.dropped,
                 'cmd_vel_timeouts': reference.timeouts,
                 'reference_timeouts': controller.reference_timeouts,
-                'saturated_cycles': controller.saturated_cycles}
+                'saturated_cycles': controller.saturated_cycles, **controller.fallbacks}
     return PipelineRun(outcome=head.strip(), reason=reason.strip(),
                        t_end_s=float(f'{sample.t_s:.3f}'), steps=sample.step, topics=topics,
                        counters=counters)

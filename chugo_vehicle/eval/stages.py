@@ -13,17 +13,18 @@ import math
 
 import numpy as np
 
+from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.commands import limit_twist
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import CHANNELS
-from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.pid import ramp_to_rest, WheelPid
 from chugo_vehicle.core.sensors import AngleFilter
+from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.core.vehicle import VehicleDescription
 
-#: body_estimator: a stamp this far ahead of the newest accepted one is dropped [s].
-MAX_STAMP_JUMP_S = 5.0
 #: reference_generator's queue of stamped commands.
 CMD_QUEUE = 50
 
@@ -43,7 +44,7 @@ class BridgeStage:
         self.settings = settings
         self._filters = {ch: AngleFilter(settings.filter_time_constant_s, settings.max_gap_s)
                          for ch in CHANNELS}
-        self._last_stamp = None
+        self._stamps = StampGuard()
         self.dropped = 0
 
     def update(self, t: float, volts) -> dict | None:
@@ -51,16 +52,17 @@ class BridgeStage:
         try:
             if not all(math.isfinite(v) for v in volts):
                 raise ChugoError('non-finite position')
-            if t < 0.0:
-                raise ChugoError('negative header stamp')
-            if self._last_stamp is not None and t < self._last_stamp:
-                raise ChugoError('stamp goes backwards')
             angles = {ch: self.settings.channels[ch].to_angle(float(v))
                       for ch, v in zip(CHANNELS, volts)}
+            verdict = self._stamps.check(t)
+            if verdict in (Verdict.INVALID, Verdict.DROP):
+                raise ChugoError(self._stamps.reason)
         except ChugoError:
             self.dropped += 1
             return None
-        self._last_stamp = t
+        if verdict is Verdict.RESTART:
+            for f in self._filters.values():
+                f.reset()
         return {self.OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
 
 
@@ -74,32 +76,44 @@ class EstimatorStage:
         self.odometry = ConfigurationOdometry(vehicle)
         self.kinematics = self.odometry.kinematics
         self._last_t = None
+        self._stamps = {k: StampGuard() for k in ('passive_joint_states', 'body_tilt',
+                                                  'wheel_states')}
         self.dropped = 0
 
-    def _stamp_ok(self, t: float) -> bool:
-        return math.isfinite(t) and t >= 0.0 and not (
-            self._last_t is not None and t > self._last_t + MAX_STAMP_JUMP_S)
-
-    def update(self, t: float, bridged: dict | None, omega: np.ndarray) -> np.ndarray | None:
-        """Return θa, θb, α_rear, α_middle, α_front at ``t``, or None if nothing is published."""
-        if bridged is None or not self._stamp_ok(t):
-            self.dropped += 1
-            return None
-        theta_a = float(bridged['joint_1'][0])
-        limit = self.vehicle.pitch_joint
-        pitch, roll = float(bridged['pitch'][0]), float(bridged['roll'][0])
-        if not limit.lower_rad - 0.2 <= theta_a <= limit.upper_rad + 0.2 or \
-                not (math.isfinite(pitch) and math.isfinite(roll)) or \
-                abs(roll) > math.pi / 2 or abs(pitch) > math.pi / 2 or \
-                not np.isfinite(omega).all() or \
-                np.max(np.abs(omega)) > self.settings.max_wheel_speed_radps:
-            self.dropped += 1
-            return None
-        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
-            return None                       # done already
-        if self._last_t is not None and t < self._last_t - 1.0:
+    def _accept(self, stream: str, t: float) -> bool:
+        verdict = self._stamps[stream].check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
+            return False
+        if verdict is Verdict.RESTART and stream == 'wheel_states':
+            self._last_t = None
             self.estimator.reset()
             self.odometry.reset()
+        return True
+
+    def update(self, t: float, bridged: dict | None, omega: np.ndarray) -> np.ndarray | None:
+        """Return θa, θb, α_rear, α_middle, α_front at ``t``, or None if nothing is published.
+
+        The node's three inputs (joints, tilt, wheels) carry the same stamp here; each is
+        checked, and stamp-guarded, as its own subscription is; all three make a sample.
+        """
+        ok = {}
+        if bridged is not None:
+            theta_a = float(bridged['joint_1'][0])
+            limit = self.vehicle.pitch_joint
+            pitch, roll = float(bridged['pitch'][0]), float(bridged['roll'][0])
+            ok['joints'] = limit.lower_rad - 0.2 <= theta_a <= limit.upper_rad + 0.2 and \
+                self._accept('passive_joint_states', t)
+            ok['tilt'] = math.isfinite(pitch) and math.isfinite(roll) and \
+                abs(roll) <= math.pi / 2 and abs(pitch) <= math.pi / 2 and \
+                self._accept('body_tilt', t)
+        ok['wheels'] = bool(np.isfinite(omega).all()) and \
+            np.max(np.abs(omega)) <= self.settings.max_wheel_speed_radps and \
+            self._accept('wheel_states', t)
+        if bridged is None or not all(ok.values()):
+            self.dropped += 1
+            return None
+        if self._last_t is not None and t <= self._last_t:
+            return None                       # superseded
         self._last_t = t
         theta_b = -pitch                      # θb = −pitch (REP-103)
         try:
@@ -118,10 +132,12 @@ class ReferenceStage:
     def __init__(self, vehicle: VehicleDescription, settings):
         self.settings = settings
         self.model = settings.model
-        self.kinematics = Kinematics(vehicle, min_cos=settings.min_cos)
+        self.kinematics = Kinematics(vehicle, min_cos=settings.min_cos,
+                                     alpha_max_rad=settings.alpha_max_rad)
         self._stamped = deque(maxlen=CMD_QUEUE)   # (stamp [s] or None, receipt [s], twist)
         self._last_twist = None
         self._last_t = None
+        self._stamps = StampGuard()
         self.dropped = 0
         self.timeouts = 0
 
@@ -158,13 +174,17 @@ class ReferenceStage:
         """Return ω_ref for the configuration sample at ``t`` (None: nothing published)."""
         if values is None:
             return None
-        if t < 0.0 or not np.isfinite(values).all() or np.max(np.abs(values)) > math.pi:
+        if not np.isfinite(values).all() or np.max(np.abs(values)) > math.pi:
             self.dropped += 1
             return None
         q = BodyConfiguration.from_sequence(values)
-        if self._last_t is not None and t <= self._last_t and t > self._last_t - 1.0:
+        verdict = self._stamps.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
             self.dropped += 1
             return None
+        if verdict is Verdict.RESTART:
+            self._last_t = None
+            self._last_twist = None
         first = self._last_t is None
         dt = 0.0 if first else t - self._last_t
         self._last_t = t
@@ -187,65 +207,113 @@ class ReferenceStage:
 
 
 class ControllerStage:
-    """traction_controller: the previous sample's reference + ω → PID torques, common c."""
+    """traction_controller: the previous sample's reference + ω → PID torques, common c.
 
-    def __init__(self, n: int, settings):
+    With ``allocation: load`` (the ``traction`` mode) the PID's raw torques go through the
+    :class:`TorqueAllocator` inside ``traction_mu``·N̂, N̂ from the configuration stamp-matched
+    like the reference (:func:`matched_configuration`); eq. (19) last; the node's fallbacks
+    (no fresh configuration, infeasible) are counted. Stale references with a reference used
+    before: the node's ramp to rest (:func:`ramp_to_rest`).
+    """
+
+    def __init__(self, vehicle: VehicleDescription, settings):
         self.settings = settings
-        self.n = n
-        self.pid = WheelPid(n, settings.gains)
-        self._refs = deque(maxlen=32)
-        self._prev_sample_t = None
-        self._last_answer_t = None
+        self.n = len(vehicle.wheel_names)
+        self.pid = WheelPid(self.n, settings.gains)
+        self.loads = LoadModel(vehicle)
+        self.allocator = TorqueAllocator(vehicle, settings.traction_mu)
+        self._refs = deque(maxlen=32)          # (stamp [s], ω_ref (n,))
+        self._configs = deque(maxlen=32)       # (stamp [s], BodyConfiguration)
+        self._wheel_stamps = StampGuard()
+        self._ref_stamps = StampGuard()
+        self._config_stamps = StampGuard()
+        self._restart()
         self.reference_timeouts = 0
         self.saturated_cycles = 0
+        self.fallbacks = {'allocation_no_configuration': 0, 'allocation_infeasible': 0}
 
-    def _valid(self, t: float, values: np.ndarray, last_t) -> bool:
-        return math.isfinite(t) and t >= 0.0 and \
-            not (last_t is not None and t > last_t + MAX_STAMP_JUMP_S) and \
-            bool(np.isfinite(values).all()) and \
+    def _restart(self) -> None:
+        self._refs.clear()
+        self._ref_stamps.reset()
+        self._configs.clear()
+        self._config_stamps.reset()
+        self._last_ref = None
+        self._brake_ref = None
+        self._last_answer_t = None
+        self.pid.reset()
+
+    def _valid(self, values: np.ndarray) -> bool:
+        return bool(np.isfinite(values).all()) and \
             float(np.max(np.abs(values))) <= self.settings.max_wheel_speed_radps
 
     def reference(self, t: float, omega_ref: np.ndarray | None) -> None:
         """Store the reference stamped ``t`` (None: none was published)."""
-        if omega_ref is None:
+        if omega_ref is None or not self._valid(omega_ref):
             return
-        last = self._refs[-1][0] if self._refs else None
-        if not self._valid(t, omega_ref, last):
+        verdict = self._ref_stamps.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
             return
-        if last is not None and t <= last:
-            if t < last - 1.0:
-                self._refs.clear()
-            else:
-                return
+        if verdict is Verdict.RESTART:
+            self._refs.clear()
         self._refs.append((t, np.asarray(omega_ref, dtype=float)))
+
+    def configuration(self, t: float, values: np.ndarray | None) -> None:
+        """Store the body configuration stamped ``t`` (None: none was published)."""
+        if values is None or not np.isfinite(values).all() or \
+                float(np.max(np.abs(values))) > math.pi:
+            return
+        verdict = self._config_stamps.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
+            return
+        if verdict is Verdict.RESTART:
+            self._configs.clear()
+        self._configs.append((t, BodyConfiguration.from_sequence(values)))
+
+    def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
+        q = matched_configuration(self._configs, t, self.settings.configuration_timeout_s)
+        if q is None:
+            self.fallbacks['allocation_no_configuration'] += 1
+            return torque, c
+        estimate = self.loads.estimate(q)
+        result = self.allocator.allocate(raw, estimate.wheel_n,
+                                         self.settings.gains.torque_max_nm)
+        if not result.feasible:
+            self.fallbacks['allocation_infeasible'] += 1
+        return result.torque_nm, result.c
 
     def answer(self, t: float, omega: np.ndarray) -> np.ndarray | None:
         """Return the torques answering the wheel sample at ``t`` (None: sample dropped)."""
-        if not self._valid(t, omega, self._prev_sample_t):
+        if not self._valid(omega):
             return None
-        if self._prev_sample_t is not None and t <= self._prev_sample_t:
-            if t < self._prev_sample_t - 1.0:
-                self._refs.clear()
-                self._prev_sample_t = None
-                self._last_answer_t = None
-                self.pid.reset()
-            else:
-                return None
-        self._prev_sample_t = t
+        verdict = self._wheel_stamps.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
+            return None
+        if verdict is Verdict.RESTART:
+            self._restart()
         s = self.settings
         ref = next(((rt, v) for rt, v in reversed(self._refs) if rt < t), None)
-        if ref is None or t - ref[0] > s.reference_timeout_s:
+        stale = ref is None or t - ref[0] > s.reference_timeout_s
+        if stale:
+            self.reference_timeouts += 1
+        if stale and self._last_ref is None:
             self.pid.reset()
             self._last_answer_t = None
-            self.reference_timeouts += 1
             return np.zeros(self.n)
         dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
         if not 0.0 < dt <= 10.0 * s.control_period_s:
             self.pid.reset()
             dt = s.control_period_s
+        if stale:
+            ref = self._last_ref if self._brake_ref is None else self._brake_ref
+            target = self._brake_ref = ramp_to_rest(ref, s.stop_decel_radps2, dt)
+        else:
+            target = self._last_ref = ref[1]
+            self._brake_ref = None
         try:
-            result = self.pid.update(ref[1], omega, dt)
+            result = self.pid.update(target, omega, dt)
             torque, c = result.torque_nm, result.c
+            if s.allocation == 'load':
+                torque, c = self._allocate(t, result.raw_torque_nm, torque, c)
         except ChugoError:
             torque, c = np.zeros(self.n), 1.0
             self.pid.reset()

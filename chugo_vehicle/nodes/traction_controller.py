@@ -33,12 +33,12 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from chugo_vehicle.core.allocation import TorqueAllocator
+from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
-from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.pid import ramp_to_rest, WheelPid
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
                                          float_array, load_vehicle_param, named_values, OK,
@@ -160,11 +160,7 @@ class TractionController(Node):
 
     def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
         """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
-        q = None
-        for ct, value in reversed(self._configs):
-            if ct < t:
-                q = value if t - ct <= self.settings.configuration_timeout_s else None
-                break
+        q = matched_configuration(self._configs, t, self.settings.configuration_timeout_s)
         if q is None:
             self._fallback('allocation_no_configuration', 'no fresh body_configuration')
             return torque, c
@@ -322,11 +318,8 @@ class TractionController(Node):
     def _braking_reference(self, dt: float) -> np.ndarray:
         """Return the ramp-to-rest reference one step of ``dt`` [s] further down."""
         ref = self._last_ref if self._brake_ref is None else self._brake_ref
-        peak = float(np.max(np.abs(ref)))
-        if peak > 0.0:
-            ref = ref * (max(peak - self.settings.stop_decel_radps2 * dt, 0.0) / peak)
-        self._brake_ref = ref
-        return ref
+        self._brake_ref = ramp_to_rest(ref, self.settings.stop_decel_radps2, dt)
+        return self._brake_ref
 
     def _refresh_values(self):
         """Format the last answer's c and reference age for the diagnostics report."""
