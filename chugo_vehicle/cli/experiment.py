@@ -68,6 +68,9 @@ def add_parser(subparsers) -> None:
                         help='runs at once (default: the number of CPUs)')
     parser.add_argument('--engine', default=ENGINES[0],
                         help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py)')
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='send the runs to this Dask scheduler (README, "Sweeps on a '
+                        'Dask cluster"); --runs-dir must then be a path every worker shares')
     parser.add_argument('--no-sweep', action='store_true', help='skip the step-limit curves')
     parser.add_argument('--sweep-modes', default='fixed,proposed',
                         help='modes whose step-limit curve is measured')
@@ -189,6 +192,8 @@ def _validate(args) -> dict:
         raise ChugoError(f'--runs must be at least 1, got {args.runs}')
     if args.jobs < 1:
         raise ChugoError(f'--jobs must be at least 1, got {args.jobs}')
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise ChugoError('--scheduler needs an address, e.g. tcp://HOST:8786')
     if args.engine not in ENGINES:
         raise ChugoError(f'unknown engine {args.engine}; expected {", ".join(ENGINES)}')
     return {'scenarios': _names(args.scenarios, SCENARIOS, 'scenario'),
@@ -211,15 +216,16 @@ def run(args) -> int:
     record = {s.label() for s in specs
               if args.record_all or (s.height_m is None and s.seed == args.seed)}
     started = time.monotonic()
-    print(f'chugo experiment: {len(specs)} runs, {args.jobs} at a time, engine {args.engine}, '
+    where = f'the Dask cluster {args.scheduler}' if args.scheduler else f'{args.jobs} at a time'
+    print(f'chugo experiment: {len(specs)} runs, {where}, engine {args.engine}, '
           f'profile {args.profile} -> {out}', flush=True)
     results = run_many(specs, args.engine, args.jobs, Progress(), run_planned,
-                       bags_dir=str(out / 'bags'), record=record,
-                       measure_all=args.record_all)
+                       scheduler=args.scheduler, bags_dir=str(out.resolve() / 'bags'),
+                       record=record, measure_all=args.record_all)
     _write_runs(out, results)
     meta = {'profile': args.profile, 'runs_per_cell': args.runs, 'seed': args.seed,
             'machine': machine(), 'name': name, 'engine': args.engine, 'jobs': args.jobs,
-            'cpus': os.cpu_count(), 'heights_m': sel['heights'],
+            'scheduler': args.scheduler, 'cpus': os.cpu_count(), 'heights_m': sel['heights'],
             'date': datetime.datetime.now().isoformat(timespec='seconds'),
             'wall_s': round(time.monotonic() - started, 1), 'paper': PAPER}
     doc = aggregate(results, scenarios=sel['scenarios'], modes=sel['modes'],
@@ -238,7 +244,8 @@ def _calibrate(args, sel, out: Path) -> int:
     started = time.monotonic()
     print(f'chugo experiment --calibrate: {len(specs)} runs of fixed, {args.jobs} at a time',
           flush=True)
-    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned)
+    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned,
+                       scheduler=args.scheduler)
     _write_runs(out, results)
     points = []
     for mu in sel['mu_grid']:

@@ -241,7 +241,7 @@ def _graph_env() -> dict:
 
 def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
              progress: Callable | None = None, runner: Callable | None = None,
-             **kwargs) -> list[EpisodeResult]:
+             scheduler: str | None = None, **kwargs) -> list[EpisodeResult]:
     """Run every spec on ``jobs`` workers; return the results in the order of ``specs``.
 
     ``core``: a pool of ``jobs`` spawned worker processes (also for 1 job, so that a run
@@ -252,6 +252,10 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
     once, each in a worker of its own. ``progress(done, total, failures, result)`` is called
     in this process after every run. ``runner(spec, engine, kwargs)`` replaces the runner
     (a module-level function, for tests).
+
+    ``scheduler`` (``tcp://HOST:PORT``): the runs go to that Dask cluster instead, one task
+    per run (:func:`_run_dask`); ``jobs`` is then ignored (the workers' threads decide).
+    Only this path imports ``distributed``.
     """
     if engine not in ENGINES:
         raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
@@ -269,6 +273,9 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
         if progress is not None:
             progress(state['done'], len(specs), state['failures'], result)
 
+    if scheduler is not None:
+        _run_dask(specs, engine, runner, kwargs, scheduler, finish)
+        return results
     if engine == 'graph':
         kwargs = dict(kwargs)
         if jobs > 1:
@@ -312,3 +319,58 @@ def _pool_round(specs, indices, engine, jobs, runner, kwargs, finish) -> list[in
                 result = EpisodeResult(specs[index], 'error', f'{type(exc).__name__}: {exc}')
             finish(index, result)
     return sorted(lost)
+
+
+#: Seconds to wait for the Dask scheduler before giving up (the CLI's one-line error).
+DASK_CONNECT_TIMEOUT_S = 10
+
+
+def dask_task(runner: Callable, spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
+    """Run one episode on a Dask worker: loopback-only DDS, a ROS domain of the run's own.
+
+    The worker's environment, not the client's, is what a graph run gets (the client's
+    paths may not exist there); ``CHUGO_DOMAIN_ID`` is dropped so that every ``chugo run``
+    reserves its own domain, as the parallel runs on one machine do.
+    """
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    kwargs = dict(kwargs)
+    kwargs.pop('env', None)
+    if engine == 'graph':
+        kwargs['env'] = _graph_env()
+    return runner(spec, engine, kwargs)
+
+
+def _run_dask(specs, engine, runner, kwargs, scheduler, finish) -> None:
+    """Run every spec as a task on the Dask cluster at ``scheduler``; ``finish`` each result.
+
+    A worker lost mid-run: the scheduler gives its tasks to other workers (up to
+    ``distributed.scheduler.allowed-failures`` times, 3 by default); beyond that the run is an
+    ``error`` result (KilledWorker) — a run is never left out.
+    """
+    try:
+        from distributed import as_completed, Client
+    except ImportError:
+        raise ChugoError('--scheduler needs the distributed package (requirements.lock)') \
+            from None
+    try:
+        client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[:1] or [type(exc).__name__]
+        raise ChugoError(f'cannot reach the Dask scheduler {scheduler}: {first[0]}') from None
+    token = f'{os.getpid()}-{time.time_ns()}'
+    try:
+        futures = {}
+        for index, spec in enumerate(specs):
+            future = client.submit(dask_task, runner, spec, engine, dict(kwargs), pure=False,
+                                   key=f'chugo-run-{token}-{index}')
+            futures[future] = index
+        for future in as_completed(futures, loop=client.loop):
+            index = futures[future]
+            try:
+                result = future.result()
+            except Exception as exc:     # noqa: B902 - e.g. KilledWorker: reported, not lost
+                text = f'{type(exc).__name__}: {exc}'.splitlines()[0]
+                result = EpisodeResult(specs[index], 'error', f'dask: {text}')
+            finish(index, result)
+    finally:
+        client.close()
