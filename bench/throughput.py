@@ -7,10 +7,16 @@ side by side in one run:
 1. ``graph``: a fresh ``chugo run`` per episode (five processes, DDS discovery, recorded
    bag, read back) — runs per hour and simulated s per wall s *including start-up*;
 2. ``core``: the same episode in-process (:mod:`chugo_vehicle.eval.pipeline`), ``run_many``
-   with 1 and 2 jobs (2 spawned workers, their start-up included).
+   with 1 and 2 jobs (2 spawned workers, their start-up included);
+3. ``dask_workers``: the core episode as Dask tasks (``run_many(..., scheduler=)``, what
+   ``chugo experiment --scheduler`` does) on a local cluster of 1, then 2 one-thread worker
+   processes on 127.0.0.1; the cluster is started and every worker has imported the
+   pipeline before the clock starts (a standing cluster's throughput).
 
 Results: ``bench/results/throughput.json``. Run:
-``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--core-runs 6]``.
+``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--core-runs 6]
+[--dask-runs 8] [--only-dask]`` (``--only-dask``: re-measure the Dask figures only and keep
+the other keys of the file).
 The machine is shared: the load average at start and end is recorded with the figures, and
 the CPU seconds per run (every process of a run), which the load does not change much.
 """
@@ -81,16 +87,69 @@ def time_core(n: int, jobs: int) -> dict:
             'cores_used': round(sum(r.extra.get('cpu_s', 0.0) for r in results) / wall, 2)}
 
 
+def _warm(client) -> None:
+    """Import the pipeline in every worker (what a standing cluster has done already)."""
+    def imports():
+        import chugo_vehicle.eval.pipeline  # noqa: F401
+        import pybullet  # noqa: F401
+        return True
+    client.run(imports)
+
+
+def time_dask(n: int, workers: int) -> dict:
+    """Time ``n`` core episodes as Dask tasks on a local cluster of ``workers`` processes."""
+    from distributed import Client, LocalCluster
+    load = os.getloadavg()[0]
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      host='127.0.0.1', dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.wait_for_workers(workers, timeout=120)
+        _warm(client)
+        start = time.monotonic()
+        results = run_many(specs(n), 'core', scheduler=cluster.scheduler_address)
+        wall = time.monotonic() - start
+    cpu = sum(r.extra.get('cpu_s', 0.0) for r in results)
+    return {'runs': n, 'workers': workers, 'wall_s': round(wall, 2),
+            'outcomes': [r.outcome for r in results],
+            'runs_per_hour': round(3600.0 * n / wall, 1),
+            'cpu_s_per_run': round(cpu / n, 2), 'cores_used': round(cpu / wall, 2),
+            'load_average_start': round(load, 2),
+            'load_average_end': round(os.getloadavg()[0], 2)}
+
+
+def dask_section(n: int) -> dict:
+    """Return the ``dask_workers`` keys: 1 worker, then 2."""
+    one, two = time_dask(n, 1), time_dask(n, 2)
+    return {'dask_workers': [[1, one['runs_per_hour']], [2, two['runs_per_hour']]],
+            'dask_two_over_one': round(two['runs_per_hour'] / one['runs_per_hour'], 2),
+            'dask_cores_used': [[1, one['cores_used']], [2, two['cores_used']]],
+            'dask_detail': {'workers_1': one, 'workers_2': two}}
+
+
 def main() -> int:
     """Run the benchmark and write bench/results/throughput.json."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--graph-runs', type=int, default=3)
     parser.add_argument('--core-runs', type=int, default=6)
+    parser.add_argument('--dask-runs', type=int, default=8)
+    parser.add_argument('--only-dask', action='store_true',
+                        help='measure the Dask figures only; keep the rest of the file')
     args = parser.parse_args()
+    path = RESULTS / 'throughput.json'
+    if args.only_dask:
+        out = json.loads(path.read_text()) if path.exists() else {'machine': cpu_model()}
+        out.update(dask_section(args.dask_runs))
+        out['dask_command'] = ('nice -n 10 .venv/bin/python bench/throughput.py --only-dask '
+                               f'--dask-runs {args.dask_runs}')
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(out, indent=2) + '\n')
+        print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
+        return 0
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
+    dask = dask_section(args.dask_runs)
     out = {
         'machine': cpu_model(),
         'episode': 'step 0.09 m, climbing profile, proposed, lockstep, 100 Hz control',
@@ -104,15 +163,18 @@ def main() -> int:
         # CPU seconds per run (all processes): what the runs cost whatever the load
         'cpu_s_per_run_graph': graph['cpu_s_per_run'],
         'cpu_s_per_run_core': core1['cpu_s_per_run'],
+        **{k: v for k, v in dask.items() if k != 'dask_detail'},
         'load_average_start': round(load_start, 2),
         'load_average_end': round(os.getloadavg()[0], 2),
         'detail': {'graph': graph, 'core_jobs_1': core1, 'core_jobs_2': core2},
+        'dask_detail': dask['dask_detail'],
         'command': 'nice -n 10 .venv/bin/python bench/throughput.py '
-                   f'--graph-runs {args.graph_runs} --core-runs {args.core_runs}',
+                   f'--graph-runs {args.graph_runs} --core-runs {args.core_runs} '
+                   f'--dask-runs {args.dask_runs}',
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / 'throughput.json').write_text(json.dumps(out, indent=2) + '\n')
-    print(json.dumps({k: v for k, v in out.items() if k != 'detail'}, indent=2))
+    path.write_text(json.dumps(out, indent=2) + '\n')
+    print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
     return 0
 
 
