@@ -359,6 +359,9 @@ def _run_dask(specs, engine, runner, kwargs, scheduler, finish) -> None:
         raise ChugoError(f'cannot reach the Dask scheduler {scheduler}: {first[0]}') from None
     token = f'{os.getpid()}-{time.time_ns()}'
     try:
+        if not client.scheduler_info().get('workers'):
+            print(f'chugo: the Dask scheduler {scheduler} has no workers yet: the runs wait '
+                  'for one (dask worker ...)', file=sys.stderr, flush=True)
         futures = {}
         for index, spec in enumerate(specs):
             future = client.submit(dask_task, runner, spec, engine, dict(kwargs), pure=False,
