@@ -13,7 +13,9 @@ redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo
 allocation`), N̂ from the ``body_configuration`` matched like the reference (the newest one
 stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
 step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
-(counted, throttled warning).
+(counted, throttled warning). In this mode the answer also waits (same bound) for the
+previous sample's configuration, so that lockstep stays deterministic when both messages
+are pending in the executor at once.
 
 Safety: no reference, or one older than ``reference_timeout_s`` against the sample, while
 wheel samples keep coming → the wheels are brought to rest: the last reference is scaled
@@ -157,6 +159,8 @@ class TractionController(Node):
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
         self._configs.append((t, BodyConfiguration.from_sequence(values)))
+        if self._pending is not None and self._reference_ready(self._pending[0]):
+            self._answer(*self._pending[:3])
 
     def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
         """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
@@ -231,7 +235,12 @@ class TractionController(Node):
         """Return True if the reference for the sample before ``t`` is there."""
         if prev is None:
             prev = self._pending[4] if self._pending is not None else None
-        return any(prev <= rt < t for rt, _ in self._refs) if prev is not None else True
+        if prev is None:
+            return True
+        # allocation load: the configuration of that sample too (else, if both wait in the
+        # executor, the reference's callback could answer before the configuration's runs)
+        return any(prev <= rt < t for rt, _ in self._refs) and (
+            self.settings.allocation != 'load' or any(prev <= ct < t for ct, _ in self._configs))
 
     def _on_wait_timer(self):
         if self._pending is None:
