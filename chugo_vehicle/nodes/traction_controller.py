@@ -13,7 +13,9 @@ redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo
 allocation`), N̂ from the ``body_configuration`` matched like the reference (the newest one
 stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
 step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
-(counted, throttled warning).
+(counted, throttled warning). In this mode the answer also waits (same bound) for the
+previous sample's configuration, so that lockstep stays deterministic when both messages
+are pending in the executor at once.
 
 Safety: no reference, or one older than ``reference_timeout_s`` against the sample, while
 wheel samples keep coming → the wheels are brought to rest: the last reference is scaled
@@ -33,12 +35,12 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from chugo_vehicle.core.allocation import TorqueAllocator
+from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
-from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.pid import ramp_to_rest, WheelPid
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
                                          float_array, load_vehicle_param, named_values,
@@ -158,14 +160,12 @@ class TractionController(Node):
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
         self._configs.append((t, BodyConfiguration.from_sequence(values)))
+        if self._pending is not None and self._reference_ready(self._pending[0]):
+            self._answer(*self._pending[:3])
 
     def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
         """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
-        q = None
-        for ct, value in reversed(self._configs):
-            if ct < t:
-                q = value if t - ct <= self.settings.configuration_timeout_s else None
-                break
+        q = matched_configuration(self._configs, t, self.settings.configuration_timeout_s)
         if q is None:
             self._fallback('allocation_no_configuration', 'no fresh body_configuration')
             return torque, c
@@ -245,7 +245,12 @@ class TractionController(Node):
         """Return True if the reference for the sample before ``t`` is there."""
         if prev is None:
             prev = self._pending[4] if self._pending is not None else None
-        return any(prev <= rt < t for rt, _ in self._refs) if prev is not None else True
+        if prev is None:
+            return True
+        # allocation load: the configuration of that sample too (else, if both wait in the
+        # executor, the reference's callback could answer before the configuration's runs)
+        return any(prev <= rt < t for rt, _ in self._refs) and (
+            self.settings.allocation != 'load' or any(prev <= ct < t for ct, _ in self._configs))
 
     def _on_wait_timer(self):
         if self._pending is None:
@@ -332,11 +337,8 @@ class TractionController(Node):
     def _braking_reference(self, dt: float) -> np.ndarray:
         """Return the ramp-to-rest reference one step of ``dt`` [s] further down."""
         ref = self._last_ref if self._brake_ref is None else self._brake_ref
-        peak = float(np.max(np.abs(ref)))
-        if peak > 0.0:
-            ref = ref * (max(peak - self.settings.stop_decel_radps2 * dt, 0.0) / peak)
-        self._brake_ref = ref
-        return ref
+        self._brake_ref = ramp_to_rest(ref, self.settings.stop_decel_radps2, dt)
+        return self._brake_ref
 
     def _refresh_values(self):
         """Format the last answer's c and reference age for the diagnostics report."""
