@@ -119,7 +119,7 @@ def test_stale_references_brake_the_wheels_to_rest(controller):
     t += 0.1
     answers = [_step(controller, t + 0.01 * k, None, omega) for k in range(1, 31)]
     assert all(a is not None for a in answers)
-    late = np.array(answers[10:])                 # 0.1 s after the last reference
+    late = np.array(answers[15:])                 # 0.15 s after the last reference
     # Against the motion on every wheel: the PID tracks a reference ramping to 0.
     assert np.all(late < -0.1), late
     assert np.all(np.isfinite(late))

@@ -225,7 +225,7 @@ def test_load_allocation_matches_the_core(load_controller, prototype, repo_root)
     from chugo_vehicle.core.pid import PidGains, WheelPid
     probe = load_controller
     kp, ki = _gains(repo_root)
-    ref = np.array([2.0, 0.0, -2.0, 2.0, 2.0, 0.0, -2.0])
+    ref = np.array([1.0, 0.0, -1.0, 1.0, 1.0, 0.0, -1.0])   # inside the total traction
     # No configuration yet: plain eq. (19), counted.
     assert _prime(probe, 59.0, ref)
     diags = probe.received['diagnostics']

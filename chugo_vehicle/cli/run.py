@@ -24,7 +24,7 @@ import yaml
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import MODEL_NAMES
-from chugo_vehicle.core.params import allocation_for
+from chugo_vehicle.core.params import run_overrides
 from chugo_vehicle.nodes._main import PARENT_PID_ENV, StopRequest
 from chugo_vehicle.paths import config_path
 from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
@@ -69,6 +69,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--mu-kinetic', type=float, metavar='MU',
                         help="wheel kinetic friction (default: the profile's, or its ratio to "
                         'static times --mu-static)')
+    parser.add_argument('--traction-mu', type=float, metavar='MU',
+                        help="the traction mode's floor friction mu_hat (default: the simulated "
+                        "floor's static friction, i.e. the profile's or --mu-static)")
     parser.add_argument('--realtime', action='store_true',
                         help='hardware-like timing instead of lockstep')
     parser.add_argument('--no-cmd-vel', action='store_true',
@@ -117,7 +120,8 @@ def _validate(args, scenarios) -> None:
         args.seed_list = _seed_list(args.seeds)
     if args.timeout <= 0.0:
         raise ChugoError('--timeout must be > 0')
-    for flag, value in (('--mu-static', args.mu_static), ('--mu-kinetic', args.mu_kinetic)):
+    for flag, value in (('--mu-static', args.mu_static), ('--mu-kinetic', args.mu_kinetic),
+                        ('--traction-mu', args.traction_mu)):
         if value is not None and not 0.0 < value <= 5.0:
             raise ChugoError(f'{flag} must be in (0, 5], got {value}')
     if args.mu_static is not None and args.mu_kinetic is not None and \
@@ -261,6 +265,31 @@ class Graph:
             os.killpg(proc.pid, sig)
         except (ProcessLookupError, PermissionError):
             pass
+
+
+def _param_text(value) -> str:
+    """Return a parameter value as a ``--ros-args -p`` text (YAML: true, 0.5, name)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def traction_mu(args) -> float | None:
+    """Return the traction mode's μ̂: ``--traction-mu``, else the simulated floor's μs.
+
+    The operator of a real robot sets it for the floor; in simulation the floor is the
+    profile (with ``--mu-static``), without the seed's perturbation. ``None`` for the
+    other modes (controller.yaml's value stands).
+    """
+    if args.controller != 'traction':
+        return None
+    if args.traction_mu is not None:
+        return args.traction_mu
+    from chugo_vehicle.sim.config import load_sim_config
+    from chugo_vehicle.sim.node_params import PARAMETERS
+    profile = args.profile or PARAMETERS['profile'][0]
+    return load_sim_config(profile=profile, mu_static=args.mu_static,
+                           mu_kinetic=args.mu_kinetic).wheel_mu_static
 
 
 def _node_args(params_file: Path, *overrides: str) -> list[str]:
@@ -518,15 +547,10 @@ def run(args) -> int:
     try:
         watcher = _Watcher(domain, command, not args.no_cmd_vel, args.heading_gain, stop)
         for name in CONTROL_NODES:
-            overrides = ['use_sim_time:=true']
-            if name == 'reference_generator':
-                overrides.append(f'model:={args.controller}')
-                if not args.no_cmd_vel:  # our driver stamps each command with its sample
-                    overrides.append('use_stamped_cmd_vel:=true')
-            if name == 'traction_controller':
-                overrides.append(f'allocation:={allocation_for(args.controller)}')
-            if name == 'traction_controller' and args.realtime:
-                overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
+            overrides = ['use_sim_time:=true'] + [
+                f'{key}:={_param_text(value)}' for key, value in run_overrides(
+                    name, args.controller, stamped_cmd_vel=not args.no_cmd_vel,
+                    realtime=args.realtime, traction_mu=traction_mu(args)).items()]
             graph.start(name, _node_args(controller_yaml, *overrides))
         listeners = 2          # body_estimator and traction_controller on wheel_states
         if args.record:

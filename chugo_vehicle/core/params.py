@@ -187,6 +187,28 @@ def allocation_for(model: str) -> str:
     return 'load' if ReferenceModel.parse(model) is ReferenceModel.TRACTION else 'none'
 
 
+def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
+                  realtime: bool = False, traction_mu: float | None = None) -> dict:
+    """Return the parameters ``chugo run`` gives control node ``node`` beyond controller.yaml.
+
+    The one home of that rule: the node graph (cli/run.py) and the core engine
+    (eval/pipeline.py) both read it. ``traction_mu`` is the floor friction the traction
+    mode's allocation assumes (``None``: controller.yaml's value).
+    """
+    out = {}
+    if node == 'reference_generator':
+        out['model'] = controller
+        if stamped_cmd_vel:                 # the run's driver stamps each command
+            out['use_stamped_cmd_vel'] = True
+    elif node == 'traction_controller':
+        out['allocation'] = allocation_for(controller)
+        if traction_mu is not None and out['allocation'] == 'load':
+            out['traction_mu'] = float(traction_mu)
+        if realtime:
+            out['reference_wait_s'] = 0.02  # hardware timing: never wait
+    return out
+
+
 def reference_specs() -> list[ParamSpec]:
     """Return the reference_generator parameters (limits: 0 means off)."""
     return [

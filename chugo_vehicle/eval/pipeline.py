@@ -42,10 +42,10 @@ import yaml
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
-from chugo_vehicle.core.params import (allocation_for, bridge_settings, bridge_specs,
+from chugo_vehicle.core.params import (bridge_settings, bridge_specs,
                                        controller_settings, controller_specs,
                                        estimator_settings, estimator_specs,
-                                       reference_settings, reference_specs)
+                                       reference_settings, reference_specs, run_overrides)
 from chugo_vehicle.core.vehicle import load_vehicle, VehicleDescription
 from chugo_vehicle.eval.stages import (BridgeStage, ControllerStage, Driver, EstimatorStage,
                                        ReferenceStage, stamp_s)
@@ -60,16 +60,13 @@ CONTROLLERS = ('proposed', 'fixed', 'oracle', 'traction')
 NODES = ('sensor_bridge', 'body_estimator', 'reference_generator', 'traction_controller')
 
 
-def node_overrides(node: str, controller: str) -> dict:
+def node_overrides(node: str, controller: str, traction_mu: float | None = None) -> dict:
     """Return the parameter overrides ``chugo run`` (lockstep, its own driver) gives ``node``.
 
-    This is the one place a controller name reaches the pipeline's nodes.
+    This is the one place a controller name reaches the pipeline's nodes
+    (:func:`chugo_vehicle.core.params.run_overrides`, which ``chugo run`` uses too).
     """
-    if node == 'reference_generator':
-        return {'model': controller, 'use_stamped_cmd_vel': True}
-    if node == 'traction_controller':
-        return {'allocation': allocation_for(controller)}
-    return {}
+    return run_overrides(node, controller, traction_mu=traction_mu)
 
 
 def _flatten(section: dict, prefix: str = '') -> dict:
@@ -118,13 +115,15 @@ class PipelineSettings:
 
     @classmethod
     def load(cls, vehicle: VehicleDescription, controller: str,
-             path: str | Path | None = None) -> 'PipelineSettings':
+             path: str | Path | None = None,
+             traction_mu: float | None = None) -> 'PipelineSettings':
         """Read config/controller.yaml (or ``path``) with ``chugo run``'s overrides."""
         limit = vehicle.motor.torque_limit_nm
         document = read_controller_yaml(path)
 
         def values(node, specs):
-            return node_parameters(node, specs, node_overrides(node, controller), document)
+            return node_parameters(node, specs, node_overrides(node, controller, traction_mu),
+                                   document)
 
         return cls(
             bridge=bridge_settings(values('sensor_bridge', bridge_specs())),
@@ -190,7 +189,7 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
     :param timeout_s: wall-time limit [s]; beyond it :class:`ChugoError` is raised.
     """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
-    from chugo_vehicle.cli.run import _scenarios, CMD_VEL_SIM_PERIOD_NS
+    from chugo_vehicle.cli.run import _scenarios, CMD_VEL_SIM_PERIOD_NS, traction_mu
     args = run_args(argv)
     if args.realtime or args.no_cmd_vel:
         raise ChugoError('the core engine runs lockstep with its own driver only')
@@ -198,7 +197,8 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
         raise ChugoError(f'the core engine does not model controller {args.controller!r} '
                          f'(it models {", ".join(CONTROLLERS)}): use the graph engine')
     vehicle = load_vehicle(config_path('vehicle.yaml'))     # what the nodes load
-    settings = PipelineSettings.load(vehicle, args.controller, controller_yaml)
+    settings = PipelineSettings.load(vehicle, args.controller, controller_yaml,
+                                     traction_mu(args))
     names = list(vehicle.wheel_names)
     bridge = BridgeStage(settings.bridge)
     estimator = EstimatorStage(vehicle, settings.estimator)

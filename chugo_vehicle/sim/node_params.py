@@ -37,7 +37,7 @@ class SimNodeParams:
     seed: int = 0
     control_rate_hz: float = 100.0
     physics_rate_hz: float = 300.0
-    lockstep_timeout_s: float = 0.5
+    lockstep_timeout_s: float = 2.0
     graph_wait_s: float = 5.0
     min_subscribers: int = 1
     min_analog_subscribers: int = 1
@@ -66,7 +66,7 @@ PARAMETERS = {
     'control_rate_hz': (100.0, 'control (sample) rate [Hz]', (1.0, 1000.0)),
     'physics_rate_hz': (300.0, 'physics rate [Hz], an integer multiple of the control rate',
                         (1.0, 10000.0)),
-    'lockstep_timeout_s': (0.5, 'wall time to wait for a command before a missed cycle [s]',
+    'lockstep_timeout_s': (2.0, 'wall time to wait for a command before a missed cycle [s]',
                            (0.001, 60.0)),
     'graph_wait_s': (5.0, 'lockstep: before sample 0, wait at most this long [s, wall] for '
                      'the readers the min_*subscribers parameters ask for and a '
