@@ -35,6 +35,8 @@ SCENARIOS = ('flat', 'slope', 'step')
 #: The simulator profile of config/sim.yaml the evaluation runs at unless told otherwise.
 DEFAULT_PROFILE = 'calibrated'
 DEFAULT_RUNS = 8
+#: The engine of the statistics (test/test_episode_engines.py: core equals graph).
+DEFAULT_ENGINE = 'core'
 #: Step-limit grid [m]: 0.06 … 0.13 every 0.01 m.
 DEFAULT_HEIGHTS = tuple(round(0.06 + 0.01 * k, 3) for k in range(8))
 #: Static frictions of the calibration (μk = 0.75 μs).
@@ -66,8 +68,11 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--seed', type=int, default=0, help='base seed: run k has seed+k')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
                         help='runs at once (default: the number of CPUs)')
-    parser.add_argument('--engine', default=ENGINES[0],
-                        help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py)')
+    parser.add_argument('--engine', default=DEFAULT_ENGINE,
+                        help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py; '
+                        f"default {DEFAULT_ENGINE}: the nodes' classes in-process, recorded "
+                        "streams equal to the graph's bit for bit; the first seed of every "
+                        'cell still runs through the node graph and is recorded)')
     parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                         help='send the runs to this Dask scheduler (README, "Sweeps on a '
                         'Dask cluster"); --runs-dir must then be a path every worker shares')
