@@ -51,7 +51,7 @@ vehicle_sim:
           #   the runs (38 % of 8 at 1.10, 75 % at 1.15: 50 % interpolated at 1.117).
           description: smallest friction at which fixed references climb 0.09 m in half the runs (docs/evaluation.md, Calibration)
           wheel_mu_static: 1.1167
-          wheel_mu_kinetic: 0.8375
+          wheel_mu_kinetic: 0.837525
         climbing:
           description: friction well above the step-climbing threshold, for functional tests and examples
           wheel_mu_static: 1.2

@@ -19,7 +19,7 @@ import time
 
 import pytest
 
-from chugo_vehicle.cli.experiment import plan
+from chugo_vehicle.cli.experiment import DEFAULT_PROFILE, plan
 from chugo_vehicle.eval.episode import EpisodeResult, EpisodeSpec, run_episode, run_many
 
 REPO = Path(__file__).resolve().parent.parent
@@ -89,7 +89,7 @@ def test_experiment_on_the_cluster_equals_the_local_runs(cluster, tmp_path):
     out = tmp_path / 'dask'
     runs = {EpisodeSpec(**r['spec']): r
             for r in map(json.loads, (out / 'runs.jsonl').read_text().splitlines())}
-    specs = plan(['flat'], ['fixed', 'proposed'], [], [], profile='climbing', runs=2, seed=0)
+    specs = plan(['flat'], ['fixed', 'proposed'], [], [], profile=DEFAULT_PROFILE, runs=2, seed=0)
     assert sorted(runs, key=str) == sorted(specs, key=str)
     for spec in specs:
         remote = runs[spec]

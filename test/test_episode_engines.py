@@ -45,8 +45,15 @@ def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller
     assert abs(graph.t_end_s - core.t_end_s) <= 0.0101
     recorded = read_topics(bag)
     kept = core.extra['topics']
+    samples = {stamp for stamp, _ in recorded['wheel_states']}
+    last = max(samples)
     for topic, field in STREAMS:
         ours, theirs = _by_stamp(kept[topic], field), _by_stamp(recorded[topic], field)
+        # after the last sample the graph's controller may add its sensor-timeout command
+        # (zero torque, stamped just after that sample): a node's safety, not a control step
+        extra = {s: v for s, v in theirs.items() if s not in samples}
+        assert all(s > last and not np.any(v) for s, v in extra.items()), (topic, extra)
+        theirs = {s: v for s, v in theirs.items() if s in samples}
         assert len(theirs) > 500, topic
         # every stamp the graph recorded, and the same values to the last bit
         assert sorted(theirs) == sorted(ours), topic

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
@@ -78,6 +79,7 @@ class TractionController(Node):
         self._pending = None               # (t, ω, header, deadline [monotonic s])
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
+        self._last_answered_ns = None      # stamp of the last answered sample [ns]
         self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
         self._last_ref = None              # ω_ref (n,) of the last fresh reference used
         self._brake_ref = None             # ramp-to-rest reference while refs are stale
@@ -269,8 +271,13 @@ class TractionController(Node):
             self._last_answer_t = None
             self.diag.count('sensor_timeouts')
             self.diag.set_status(ERROR, 'wheel_states timed out: zero torque')
+            # A safety command never carries the stamp of a sample already answered (sim time
+            # stands still once the simulator stops): the answer stays the only one per stamp.
+            now_ns = self.get_clock().now().nanoseconds
+            if self._last_answered_ns is not None and now_ns <= self._last_answered_ns:
+                now_ns = self._last_answered_ns + 1
             msg = JointState()
-            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.stamp = Time(nanoseconds=now_ns).to_msg()
             msg.name = list(self.wheel_names)
             msg.effort = [0.0] * len(self.wheel_names)
             self._pub.publish(msg)
@@ -330,6 +337,7 @@ class TractionController(Node):
         msg = self._out
         msg.header.stamp = header.stamp
         msg.header.frame_id = header.frame_id
+        self._last_answered_ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
         msg.effort = float_array(torque)
         self._pub.publish(msg)
         self.diag.count('published')
