@@ -32,6 +32,8 @@ from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
 CONTROLLERS = MODEL_NAMES
+INTERFACES = ('native', 'ros2_control')
+ROS2_CONTROL_COMMANDS = 'effort_controller/commands'
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
 CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
 CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
@@ -62,6 +64,10 @@ def add_parser(subparsers) -> None:
                         'static times --mu-static)')
     parser.add_argument('--realtime', action='store_true',
                         help='hardware-like timing instead of lockstep')
+    parser.add_argument('--interface', default='native', choices=INTERFACES,
+                        help='native (wheel_states / analog_inputs / wheel_effort_commands) or '
+                        'ros2_control (joint_states + imu in, a Float64MultiArray on '
+                        'effort_controller/commands out; docs/interfaces.md)')
     parser.add_argument('--no-cmd-vel', action='store_true',
                         help='do not publish cmd_vel (another process drives)')
     parser.add_argument('--heading-gain', type=float, default=2.0, metavar='PER_S',
@@ -252,6 +258,8 @@ def _sim_args(args) -> list[str]:
         overrides.append(f'wheel_mu_static:={args.mu_static!r}')
     if args.mu_kinetic is not None:
         overrides.append(f'wheel_mu_kinetic:={args.mu_kinetic!r}')
+    if args.interface == 'ros2_control':
+        overrides += ['interface:=ros2_control', f'command_topic:={ROS2_CONTROL_COMMANDS}']
     if not args.no_cmd_vel:  # lockstep waits for our driver's stamped commands too
         overrides.append(f'lockstep_cmd_period_s:={CMD_VEL_SIM_PERIOD_NS / 1e9!r}')
     # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node
@@ -442,6 +450,7 @@ def run(args) -> int:
     stop = StopRequest()  # SIGINT / SIGTERM → a flag the spin loop turns into _Stop
     stop.install()
     summary = {'scenario': args.scenario, 'controller': args.controller, 'seed': args.seed,
+               'interface': args.interface,
                'domain_id': domain, 'profile': args.profile}
     code = 0
     try:
@@ -454,10 +463,18 @@ def run(args) -> int:
                     overrides.append('use_stamped_cmd_vel:=true')
             if name == 'traction_controller':
                 overrides.append(f'allocation:={allocation_for(args.controller)}')
+            if args.interface == 'ros2_control' and name == 'sensor_bridge':
+                overrides.append('interface:=ros2_control')
+            if args.interface == 'ros2_control' and name == 'traction_controller':
+                overrides.append(f'effort_array_topic:={ROS2_CONTROL_COMMANDS}')
             if name == 'traction_controller' and args.realtime:
                 overrides.append('reference_wait_s:=0.02')     # hardware timing: never wait
             graph.start(name, _node_args(controller_yaml, *overrides))
         listeners = 2          # body_estimator and traction_controller on wheel_states
+        ros2_control = args.interface == 'ros2_control'
+        # what the simulator publishes: read by the bridge (and the recorder) natively, by
+        # the bridge alone in ros2_control mode (which republishes wheel_states)
+        raw_topic = 'joint_states' if ros2_control else 'analog_inputs'
         if args.record:
             if _executable('bag_recorder') is None:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
@@ -468,7 +485,7 @@ def run(args) -> int:
                 listeners += 1     # nothing the simulator publishes may go unrecorded
         # The simulator publishes its first sample at start-up: bring the graph up first.
         _wait(lambda: watcher.subscribers('wheel_states') >= listeners
-              and watcher.subscribers('analog_inputs') >= 1
+              and watcher.subscribers(raw_topic) >= 1
               and watcher.subscribers('body_configuration') >= 1
               and watcher.subscribers('wheel_references') >= 1
               # matched TwistStamped readers: the reference generator, and the recorder
@@ -479,8 +496,8 @@ def run(args) -> int:
         # analog_inputs: the sensor bridge and the recorder (a recorder alone once let the
         # first samples go out before the bridge was matched, so runs started differently)
         graph.start('vehicle_sim', _sim_args(args) + [
-            '-p', f'min_subscribers:={listeners}',
-            '-p', f'min_analog_subscribers:={listeners - 1}',
+            '-p', f'min_subscribers:={1 if ros2_control else listeners}',
+            '-p', f'min_analog_subscribers:={1 if ros2_control else listeners - 1}',
             # and this run's driver (sim/odom: heading hold, samples; ground truth: α error)
             '-p', f'min_truth_subscribers:={listeners - 1}'])
         while True:

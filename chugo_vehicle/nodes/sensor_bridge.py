@@ -4,15 +4,25 @@ Subscribes ``analog_inputs`` (JointState, position = volts of ``pot_joint_1``,
 ``pot_joint_2``, ``tilt_1``, ``tilt_2``); publishes ``passive_joint_states`` (``joint_1`` =
 θa, ``joint_2`` = roll joint; position [rad], velocity [rad/s]) and ``body_tilt``
 (Vector3Stamped, REP-103: x = roll, y = pitch [rad]), both with the input's stamp.
+
+With ``interface: ros2_control`` it takes a ros2_control robot's feedback instead
+(:mod:`chugo_vehicle.core.ros2_control`): ``joint_states`` (joint_state_broadcaster: every
+joint in one message, any order; ``wheel_joint_names`` / ``passive_joint_names`` map the
+robot's names) is republished as ``wheel_states`` (``wheel_1``…``wheel_7``, same stamp) and
+its passive joints, filtered as above, as ``passive_joint_states``; ``imu`` (sensor_msgs/Imu,
+imu_sensor_broadcaster, orientation of the rear body) gives ``body_tilt``. A message with a
+mapped joint missing, or an Imu whose quaternion is not unit, is dropped (throttled warning).
 """
 from __future__ import annotations
 
 from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
+from chugo_vehicle.core.ros2_control import JointMap, tilt_from_quaternion
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
@@ -34,13 +44,34 @@ class SensorBridge(Node):
         self.settings = bridge_settings(declare_all(self, self._specs))
         self._filters = {}
         self._make_filters()
+        # interface mode and ros2_control joint names: read at start only
+        fixed = ParameterDescriptor(read_only=True)
+        self.interface = self.declare_parameter('interface', 'analog', fixed).value
+        wheels = [f'wheel_{i}' for i in range(1, 8)]
+        joints = JointMap(self.declare_parameter('wheel_joint_names', wheels, fixed).value,
+                          self.declare_parameter('passive_joint_names',
+                                                 ['joint_1', 'joint_2'], fixed).value)
         on_parameter_change(self, self._specs, bridge_settings, self._apply)
-        self.diag = Diagnostics(self, 'analog_inputs')
+        self.diag = Diagnostics(self, 'joint_states' if self.interface == 'ros2_control'
+                                else 'analog_inputs')
         self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._joints_pub = self.create_publisher(JointState, 'passive_joint_states',
                                                  CONTROL_QOS)
         self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', CONTROL_QOS)
-        self.create_subscription(JointState, 'analog_inputs', self._on_analog, CONTROL_QOS)
+        if self.interface == 'ros2_control':
+            self._map = joints
+            self._wheels_pub = self.create_publisher(JointState, 'wheel_states', CONTROL_QOS)
+            self._wheels_msg = JointState(name=wheels)
+            self.create_subscription(JointState, 'joint_states', self._on_joint_states,
+                                     CONTROL_QOS)
+            self.create_subscription(Imu, 'imu', self._on_imu, CONTROL_QOS)
+            self._imu_stamps = StampGuard()
+        elif self.interface == 'analog':
+            self.create_subscription(JointState, 'analog_inputs', self._on_analog,
+                                     CONTROL_QOS)
+        else:
+            raise ChugoError(f"parameter interface: 'analog' or 'ros2_control', got "
+                             f'{self.interface!r}')
         self.diag.values['filter_lag_s'] = self.settings.filter_time_constant_s
         # Outgoing messages, built once and refilled per sample (names set once).
         self._joints_msg = JointState(name=['joint_1', 'joint_2'])
@@ -60,6 +91,68 @@ class SensorBridge(Node):
             self._make_filters()
         self.diag.values['filter_lag_s'] = settings.filter_time_constant_s
 
+    # ---------------------------------------------------------------- ros2_control
+    def _checked(self, guard, t, stream):
+        verdict = guard.check(t)
+        if verdict in (Verdict.INVALID, Verdict.DROP):
+            raise ChugoError(guard.reason)
+        if verdict is Verdict.RESTART:
+            channels = ('pot_joint_1', 'pot_joint_2') if stream == 'joint_states' else \
+                ('tilt_1', 'tilt_2')
+            for ch in channels:
+                self._filters[ch].reset()
+            self.diag.count('resets')
+
+    def _drop(self, stream, exc):
+        self.diag.drop(f'bad_{stream}', str(exc))
+        self.diag.set_status(WARN, f'dropping {stream}: {exc}')
+
+    def _on_joint_states(self, msg: JointState):
+        self.diag.tick('joint_states')
+        t = stamp_to_s(msg.header.stamp)
+        try:
+            pos, vel, eff, passive = self._map.split(msg.name, msg.position, msg.velocity,
+                                                     msg.effort)
+            self._checked(self._stamps, t, 'joint_states')
+        except ChugoError as exc:
+            self._drop('joint_states', exc)
+            return
+        wheels = self._wheels_msg
+        wheels.header.stamp = msg.header.stamp
+        wheels.header.frame_id = msg.header.frame_id
+        wheels.position = float_array(pos)
+        wheels.velocity = float_array(vel)
+        wheels.effort = float_array(eff) if eff is not None else float_array([])
+        self._wheels_pub.publish(wheels)
+        j1 = self._filters['pot_joint_1'].update(t, float(passive[0]))
+        j2 = self._filters['pot_joint_2'].update(t, float(passive[1]))
+        joints = self._joints_msg
+        joints.header.stamp = msg.header.stamp
+        joints.header.frame_id = msg.header.frame_id
+        joints.position = float_array([j1[0], j2[0]])
+        joints.velocity = float_array([j1[1], j2[1]])
+        self._joints_pub.publish(joints)
+        self.diag.count('published')
+        if self.diag.level != OK:
+            self.diag.set_status(OK, 'ok')
+
+    def _on_imu(self, msg: Imu):
+        self.diag.tick('imu')
+        t = stamp_to_s(msg.header.stamp)
+        o = msg.orientation
+        try:
+            roll, pitch = tilt_from_quaternion(o.x, o.y, o.z, o.w)
+            self._checked(self._imu_stamps, t, 'imu')
+        except ChugoError as exc:
+            self._drop('imu', exc)
+            return
+        tilt = self._tilt_msg
+        tilt.header.stamp = msg.header.stamp
+        tilt.vector.x = self._filters['tilt_2'].update(t, roll)[0]
+        tilt.vector.y = self._filters['tilt_1'].update(t, pitch)[0]
+        self._tilt_pub.publish(tilt)
+
+    # ---------------------------------------------------------------- analog
     def _on_analog(self, msg: JointState):
         self.diag.tick('analog_inputs')
         t = stamp_to_s(msg.header.stamp)

@@ -22,6 +22,11 @@ down (one factor for all wheels, so the direction of travel is kept) at
 ever used since the start or a restart). No ``wheel_states`` for ``sensor_timeout_s`` of
 wall time → one zero-torque command stamped with the node clock. Both are counted on
 ``diagnostics``.
+
+ros2_control: with ``effort_array_topic`` set (``chugo run --interface ros2_control`` sets
+``effort_controller/commands``) every command also goes out as a std_msgs/Float64MultiArray
+in the order of ``command_joints`` (the JointGroupEffortController's ``joints``; robot names
+mapped to wheel_1…wheel_7 by ``wheel_joint_names``), ``layout.dim[0].label`` naming them.
 """
 from __future__ import annotations
 
@@ -30,8 +35,10 @@ import math
 import time
 
 import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from chugo_vehicle.core.allocation import TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
@@ -39,6 +46,7 @@ from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import WheelPid
+from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
                                          float_array, load_vehicle_param, named_values, OK,
@@ -82,6 +90,21 @@ class TractionController(Node):
         self._ref_stamps = StampGuard()
         self._config_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
+        self._array_pub = None
+        fixed = ParameterDescriptor(read_only=True)   # ros2_control mode: read at start
+        wheel_joints = self.declare_parameter('wheel_joint_names', list(self.wheel_names),
+                                              fixed).value
+        command_joints = self.declare_parameter('command_joints', list(wheel_joints),
+                                                fixed).value
+        array_topic = self.declare_parameter('effort_array_topic', '', fixed).value.strip()
+        if array_topic:
+            self._order = command_order(command_joints, wheel_joints)
+            self._array_msg = Float64MultiArray()
+            self._array_msg.layout.dim = [MultiArrayDimension(
+                label=','.join(command_joints), size=len(command_joints),
+                stride=len(command_joints))]
+            self._array_pub = self.create_publisher(Float64MultiArray, array_topic,
+                                                    CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
                                  CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
@@ -259,6 +282,13 @@ class TractionController(Node):
             msg.name = list(self.wheel_names)
             msg.effort = [0.0] * len(self.wheel_names)
             self._pub.publish(msg)
+            self._publish_array(np.zeros(len(self.wheel_names)))
+
+    def _publish_array(self, torque: np.ndarray):
+        """Send the torques as the ros2_control effort array too (if configured)."""
+        if self._array_pub is not None:
+            self._array_msg.data = effort_array(torque, self._order)
+            self._array_pub.publish(self._array_msg)
 
     # ---------------------------------------------------------------- control step
     def _answer(self, t: float, omega: np.ndarray, header):
@@ -317,6 +347,7 @@ class TractionController(Node):
         msg.header.frame_id = header.frame_id
         msg.effort = float_array(torque)
         self._pub.publish(msg)
+        self._publish_array(torque)
         self.diag.count('published')
 
     def _braking_reference(self, dt: float) -> np.ndarray:

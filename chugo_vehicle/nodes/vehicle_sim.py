@@ -100,6 +100,11 @@ PARAMETERS = {
     'exit_on_end': (True, 'shut down (exit 0) once the scenario has ended', None),
     'sim_config_file': ('', 'path of sim.yaml; empty = the installed config', None),
     'scenarios_file': ('', 'path of scenarios.yaml; empty = the installed config', None),
+    # ros2_control interface mode (nodes/_ros2_control.py)
+    'interface': ('native', 'native (wheel_states, analog_inputs, wheel_effort_commands) or '
+                  'ros2_control (joint_states, imu, a Float64MultiArray of efforts)', None),
+    'command_topic': ('effort_controller/commands', 'ros2_control: the effort array topic',
+                      None),
 }
 
 
@@ -221,8 +226,28 @@ def _make_node_class():
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self._clock_pub = self.create_publisher(ClockMsg, 'clock', reliable)
-            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
-            self._analog_pub = self.create_publisher(JointState, 'analog_inputs', reliable)
+            self._face = None              # ros2_control mode: nodes/_ros2_control.py
+            self._command_topic = 'wheel_effort_commands'
+            if raw['interface'] == 'ros2_control':
+                from sensor_msgs.msg import Imu
+                from std_msgs.msg import Float64MultiArray
+
+                from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
+                self._face = Ros2ControlFace(self.sim.wheel_names)
+                self._command_topic = raw['command_topic']
+                self._wheel_pub = self.create_publisher(JointState, 'joint_states', reliable)
+                self._analog_pub = self.create_publisher(Imu, 'imu', reliable)
+                self.create_subscription(Float64MultiArray, self._command_topic,
+                                         self._on_array_command, reliable)
+            elif raw['interface'] != 'native':
+                raise ChugoError(f"parameter interface: 'native' or 'ros2_control', got "
+                                 f"{raw['interface']!r}")
+            else:
+                self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
+                self._analog_pub = self.create_publisher(JointState, 'analog_inputs',
+                                                         reliable)
+                self.create_subscription(JointState, 'wheel_effort_commands',
+                                         self._on_command, reliable)
             self._desc_pub = self.create_publisher(String, 'robot_description', latched)
             self._odom_pub = self.create_publisher(Odometry, 'sim/odom', reliable)
             self._config_pub = self.create_publisher(JointState, 'sim/body_configuration',
@@ -231,8 +256,6 @@ def _make_node_class():
                                                     reliable)
             self._status_pub = self.create_publisher(DiagnosticStatus, 'sim/scenario_status',
                                                      reliable)
-            self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
-                                     reliable)
             self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
                 if self.params.mode == 'lockstep' else 0
             self._step_ns = int(round(1e9 / self.params.control_rate_hz))
@@ -268,7 +291,7 @@ def _make_node_class():
                 min(self._odom_pub.get_subscription_count(),
                     self._config_pub.get_subscription_count()) >= \
                 self.params.min_truth_subscribers and \
-                self.count_publishers('wheel_effort_commands') > 0
+                self.count_publishers(self._command_topic) > 0
             if ready and self._graph_ready_since is None:
                 self._graph_ready_since = now
             # a short grace after discovery so the reliable endpoints are matched both ways
@@ -326,6 +349,25 @@ def _make_node_class():
             self._torque_ready = True
             self._advance_if_answered()
 
+        def _on_array_command(self, msg):
+            """ros2_control mode: the first valid array after sample t answers t."""
+            try:
+                tau = self._face.parse_command(msg)
+            except ChugoError as exc:
+                self.rejected_commands += 1
+                self.get_logger().warn(f'{self._command_topic} dropped: {exc}',
+                                       throttle_duration_sec=2.0)
+                return
+            if self.params.mode == 'realtime':
+                self.sim.apply_torques(tau)
+                return
+            if self.sim.status.ended or self._torque_ready:
+                self.stale_commands += 1
+                return
+            self.sim.apply_torques(tau)
+            self._torque_ready = True
+            self._advance_if_answered()
+
         def _on_cmd_vel(self, msg):
             stamp = msg.header.stamp
             if len(self._cmd_stamps) > 1000:  # stamps far ahead of the simulation: garbage
@@ -378,15 +420,19 @@ def _make_node_class():
             stamp = stamp_of(sample.stamp_ns)
             self._clock_pub.publish(ClockMsg(clock=stamp))
             names = list(self.sim.wheel_names)
-            wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
-                                velocity=sample.wheel_velocity_radps.tolist(),
-                                effort=sample.wheel_effort_nm.tolist())
-            wheels.header.stamp = stamp
-            self._wheel_pub.publish(wheels)
-            analog = JointState(name=list(self.sim.analog_names),
-                                position=sample.analog_v.tolist())
-            analog.header.stamp = stamp
-            self._analog_pub.publish(analog)
+            if self._face is not None:     # ros2_control mode
+                self._wheel_pub.publish(self._face.joint_states(stamp, sample))
+                self._analog_pub.publish(self._face.imu(stamp, sample))
+            else:
+                wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
+                                    velocity=sample.wheel_velocity_radps.tolist(),
+                                    effort=sample.wheel_effort_nm.tolist())
+                wheels.header.stamp = stamp
+                self._wheel_pub.publish(wheels)
+                analog = JointState(name=list(self.sim.analog_names),
+                                    position=sample.analog_v.tolist())
+                analog.header.stamp = stamp
+                self._analog_pub.publish(analog)
             truth = sample.truth
             self._odom_pub.publish(self._odometry(stamp, truth))
             q = JointState(name=list(BodyConfiguration.NAMES),
