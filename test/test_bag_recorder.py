@@ -95,6 +95,8 @@ def test_records_every_type_byte_identical_with_offered_qos(tmp_path, node_proce
     originals = {topic: msg for topic, _, msg in samples}
     got = {topic: [] for topic in originals}
     for message in reader.messages():
+        if message.topic in ('/tf', '/tf_static'):   # synthesised by the recorder (bag/tf.py)
+            continue
         # log time = receive time, publish time = send time (the latched one was sent early)
         assert 0 <= message.log_time_ns - message.publish_time_ns < 30e9
         if message.topic != '/robot_description':

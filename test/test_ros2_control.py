@@ -230,8 +230,11 @@ def test_step_in_ros2_control_mode_behaves_like_the_default(tmp_path):
     """
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import JointState
+    from test_bag_tf import assert_bag_has_tf
     native, bag_n = _run(tmp_path, 'native')
     r2c, bag_r = _run(tmp_path, 'r2c', '--interface', 'ros2_control')
+    assert_bag_has_tf(bag_n)       # every recorded bag has /tf and /tf_static
+    assert_bag_has_tf(bag_r)
     assert native['outcome'] == r2c['outcome'] == 'success', (native, r2c)
     assert r2c['interface'] == 'ros2_control'
     assert abs(float(native['t_s']) - float(r2c['t_s'])) < 1.0

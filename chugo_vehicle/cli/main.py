@@ -14,9 +14,19 @@ from chugo_vehicle.core.errors import ChugoError
 SUBCOMMAND_MODULES = ('run', 'experiment', 'analyze', 'bag', 'demo_kinematics')
 
 
+def version() -> str:
+    """Return the installed package's version number (from package.xml via setup.py)."""
+    from importlib.metadata import PackageNotFoundError, version as dist_version
+    try:
+        return dist_version('chugo_vehicle')
+    except PackageNotFoundError:
+        return 'unknown'
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the parser with every available subcommand registered."""
     parser = argparse.ArgumentParser(prog='chugo', description=__doc__.splitlines()[0])
+    parser.add_argument('--version', action='version', version=f'chugo {version()}')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name in SUBCOMMAND_MODULES:
         try:

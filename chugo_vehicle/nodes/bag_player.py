@@ -145,6 +145,13 @@ class BagPlayer(Node):
                 selected.append(resolved)
         else:
             selected = sorted(recorded)
+            # topics of a message package not installed here (the recorder's /tf: tf2_msgs
+            # is not on PyPI) are left out, unless nothing else is left: then the usual error
+            missing = {n: why for n in selected for why in [self._unimportable(n)] if why}
+            if missing and len(missing) < len(selected):
+                for name, why in missing.items():
+                    self.get_logger().info(f'not replaying {name}: {why}')
+                selected = [n for n in selected if n not in missing]
         if self.config.publish_clock and '/clock' in selected:
             selected.remove('/clock')
             self.get_logger().info('publishing clock from bag time; the recorded /clock is '
@@ -153,6 +160,17 @@ class BagPlayer(Node):
             if not self.reader.topics[name].type_name:
                 raise ChugoError(f'topic {name} has no message type in the bag')
         return selected
+
+    def _unimportable(self, name: str) -> str:
+        """Return why a typed topic's message class cannot be imported ('' if it can)."""
+        type_name = self.reader.topics[name].type_name
+        if not type_name:
+            return ''                      # refused with a clear error below
+        try:
+            import_message_class(type_name)
+        except ChugoError as exc:
+            return str(exc)
+        return ''
 
     def _lockstep_topics(self, selected: list) -> list[str]:
         topics = []

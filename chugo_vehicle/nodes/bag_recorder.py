@@ -7,7 +7,9 @@ caught; when publishers offer another type or an incompatible QoS the subscripti
 re-created to match every offering publisher (as rosbag2 does). The offered profiles are
 written to the bag. SIGINT/SIGTERM
 finalize the MCAP summary and ``metadata.yaml``; chunks are flushed at least every
-``flush_period_s`` so a SIGKILL loses at most that much.
+``flush_period_s`` so a SIGKILL loses at most that much. ``/tf`` and ``/tf_static``
+(tf2_msgs/msg/TFMessage) are synthesised from the recorded odometry, joint states and URDF
+(:mod:`chugo_vehicle.bag.tf`) unless the graph publishes its own.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from chugo_vehicle.bag.config import validate_recorder
 from chugo_vehicle.bag.definitions import import_message_class, normalize_type_name
 from chugo_vehicle.bag.qos import compatible, QosProfile, subscription_profile
 from chugo_vehicle.bag.ros_adapter import from_rclpy, to_rclpy
+from chugo_vehicle.bag.tf import tf_definition, TF_TYPE, TfSynthesizer
 from chugo_vehicle.bag.topics import contract_qos, contract_type, select_topics
 from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.errors import ChugoError
@@ -44,6 +47,7 @@ class BagRecorder(Node):
         self.failure: ChugoError | None = None
         self._recording = {}
         self._skipped = set()
+        self._tf = TfSynthesizer()         # /tf and /tf_static from the recorded topics
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self.subscribe_contract_topics()
         # Wall-clock timers: with use_sim_time a ROS-clock timer would not fire before the
@@ -160,9 +164,23 @@ class BagRecorder(Node):
                            for p in self.get_publishers_info_by_topic(topic)]
                 self.writer.add_topic(topic, type_name, offered)
             self.writer.write(topic, data, log_time, publish_time)
+            self._write_tf(topic, type_name, data, log_time, publish_time)
         except ChugoError as exc:
             self.failure = exc
             raise
+
+    def _write_tf(self, topic, type_name, data, log_time, publish_time):
+        """Write the /tf and /tf_static the message gives (bag/tf.py) beside it."""
+        for tf_topic, tf_data in self._tf.on_message(topic, type_name, data):
+            if tf_topic in self._recording:    # the graph has its own: record that alone
+                continue
+            if not self.writer.has_topic(tf_topic):
+                definition, type_hash = tf_definition()
+                qos = QosProfile(depth=1, durability='transient_local') \
+                    if tf_topic == '/tf_static' else QosProfile(depth=100)
+                self.writer.add_topic(tf_topic, TF_TYPE, [qos], definition=definition,
+                                      type_description_hash=type_hash)
+            self.writer.write(tf_topic, tf_data, log_time, publish_time)
 
     def flush_if_due(self):
         """Flush the open chunk when it is older than ``flush_period_s``."""
