@@ -86,12 +86,15 @@ def assert_bag_has_tf(bag_dir):
     """Check a recorded bag's /tf and /tf_static decode (mcap-ros2-support) with the frames."""
     from pathlib import Path
 
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
     mcap, = Path(bag_dir).glob('*.mcap')
     dynamic, static = set(), set()
-    for m in read_ros2_messages(str(mcap), topics=['/tf', '/tf_static']):
-        target = static if m.channel.topic == '/tf_static' else dynamic
-        target.update((t.header.frame_id, t.child_frame_id) for t in m.ros_msg.transforms)
+    with open(mcap, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=['/tf', '/tf_static']):
+            target = static if channel.topic == '/tf_static' else dynamic
+            target.update((t.header.frame_id, t.child_frame_id) for t in msg.transforms)
     assert {('world', 'base_link'), ('odom', 'base_link_estimate'),
             ('base_link', 'pitch_link'), ('pitch_link', 'front_link'),
             ('base_link', 'wheel_1_link'), ('front_link', 'wheel_7_link')} <= dynamic, dynamic
