@@ -68,6 +68,10 @@ def add_parser(subparsers) -> None:
                         help='native (wheel_states / analog_inputs / wheel_effort_commands) or '
                         'ros2_control (joint_states + imu in, a Float64MultiArray on '
                         'effort_controller/commands out; docs/interfaces.md)')
+    parser.add_argument('--video', metavar='FILE',
+                        help='render the run to an animated GIF (PyBullet TinyRenderer, '
+                        'offscreen, side view; from the recorded bag, a temporary one '
+                        'without --record)')
     parser.add_argument('--no-cmd-vel', action='store_true',
                         help='do not publish cmd_vel (another process drives)')
     parser.add_argument('--heading-gain', type=float, default=2.0, metavar='PER_S',
@@ -126,6 +130,8 @@ def _validate(args, scenarios) -> None:
                          f'{", ".join(sorted(_profiles()))})')
     if args.record:
         _check_record_dir(Path(args.record))
+    if args.video is not None and not str(args.video).lower().endswith('.gif'):
+        raise ChugoError(f'--video {args.video}: only .gif is written')
 
 
 def _profiles() -> tuple:
@@ -439,6 +445,10 @@ def run(args) -> int:
     scenarios = _scenarios()
     _validate(args, scenarios)
     command = scenarios[args.scenario]
+    video_tmp = None
+    if args.video and not args.record:       # the video is rendered from a recording
+        video_tmp = tempfile.TemporaryDirectory(prefix='chugo_video_bag_')
+        args.record = str(Path(video_tmp.name) / 'bag')
     domain = _domain_id()
     env = ros_environment(domain)
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
@@ -536,7 +546,11 @@ def run(args) -> int:
             watcher.close()
         stop.restore()
     summary['wall_s'] = round(time.monotonic() - start, 3)
-    if args.record:
+    if args.video and code == 0:
+        summary['video'] = _render_video(args)
+    if video_tmp is not None:
+        video_tmp.cleanup()
+    elif args.record:
         summary['bag'] = str(args.record)
     if args.summary_json:
         Path(args.summary_json).write_text(json.dumps(summary, indent=2) + '\n')
@@ -553,6 +567,25 @@ def run(args) -> int:
           + f' at t = {summary.get("t_s")} s sim, progress {summary.get("progress_m")} m, '
           f'missed cycles {summary.get("missed_cycles")}, wall {summary["wall_s"]:.1f} s')
     return 0
+
+
+def _render_video(args) -> dict:
+    """Render the recorded run to ``args.video``; return frames, render time and path."""
+    from chugo_vehicle.sim.config import load_scenario
+    from chugo_vehicle.sim.video import render_gif
+    key = 'slope_height_m' if args.scenario == 'slope' else 'step_height_m'
+    overrides = {key: args.height} if args.height is not None else {}
+    if args.angle is not None:
+        overrides['slope_angle_deg'] = args.angle
+    try:
+        info = render_gif(args.record, load_scenario(args.scenario, None, **overrides),
+                          args.video)
+    except ChugoError as exc:
+        print(f'chugo run: warning: no video: {exc}', file=sys.stderr)
+        return {'error': str(exc)}
+    print(f'chugo run: video {info["path"]} ({info["frames"]} frames, rendered in '
+          f'{info["render_s"]:.1f} s)')
+    return info
 
 
 def _wait(predicate, watcher, graph, timeout_s, why) -> None:
