@@ -32,6 +32,8 @@ from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
                  'traction_controller')
 CONTROLLERS = MODEL_NAMES
+INTERFACES = ('native', 'ros2_control')
+ROS2_CONTROL_COMMANDS = 'effort_controller/commands'
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
 CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
 #: The streams the live-graph boundary waits for the next recorder on (the control path).
@@ -74,6 +76,14 @@ def add_parser(subparsers) -> None:
                         "floor's static friction, i.e. the profile's or --mu-static)")
     parser.add_argument('--realtime', action='store_true',
                         help='hardware-like timing instead of lockstep')
+    parser.add_argument('--interface', default='native', choices=INTERFACES,
+                        help='native (wheel_states / analog_inputs / wheel_effort_commands) or '
+                        'ros2_control (joint_states + imu in, a Float64MultiArray on '
+                        'effort_controller/commands out; docs/interfaces.md)')
+    parser.add_argument('--video', metavar='FILE',
+                        help='render the run to an animated GIF (PyBullet TinyRenderer, '
+                        'offscreen, side view; from the recorded bag, a temporary one '
+                        'without --record)')
     parser.add_argument('--no-cmd-vel', action='store_true',
                         help='do not publish cmd_vel (another process drives)')
     parser.add_argument('--heading-gain', type=float, default=2.0, metavar='PER_S',
@@ -137,6 +147,8 @@ def _validate(args, scenarios) -> None:
         _check_record_dir(Path(args.record))
         for seed in getattr(args, 'seed_list', ()):
             _check_record_dir(_episode_bag(args.record, seed))
+    if args.video is not None and not str(args.video).lower().endswith('.gif'):
+        raise ChugoError(f'--video {args.video}: only .gif is written')
 
 
 def _episode_bag(record: str, seed: int) -> Path:
@@ -315,6 +327,8 @@ def _sim_args(args) -> list[str]:
         overrides.append(f'wheel_mu_static:={args.mu_static!r}')
     if args.mu_kinetic is not None:
         overrides.append(f'wheel_mu_kinetic:={args.mu_kinetic!r}')
+    if args.interface == 'ros2_control':
+        overrides += ['interface:=ros2_control', f'command_topic:={ROS2_CONTROL_COMMANDS}']
     if not args.no_cmd_vel:  # lockstep waits for our driver's stamped commands too
         overrides.append(f'lockstep_cmd_period_s:={CMD_VEL_SIM_PERIOD_NS / 1e9!r}')
     # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node
@@ -525,6 +539,10 @@ def run(args) -> int:
     scenarios = _scenarios()
     _validate(args, scenarios)
     command = scenarios[args.scenario]
+    video_tmp = None
+    if args.video and not args.record:       # the video is rendered from a recording
+        video_tmp = tempfile.TemporaryDirectory(prefix='chugo_video_bag_')
+        args.record = str(Path(video_tmp.name) / 'bag')
     domain = _domain_id()
     env = ros_environment(domain)
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
@@ -541,6 +559,7 @@ def run(args) -> int:
         args.seed = seeds[0]
     summaries = []
     summary = {'scenario': args.scenario, 'controller': args.controller, 'seed': args.seed,
+               'interface': args.interface,
                'domain_id': domain, 'profile': args.profile}
     record = _episode_bag(args.record, args.seed) if live and args.record else args.record
     code = 0
@@ -551,8 +570,16 @@ def run(args) -> int:
                 f'{key}:={_param_text(value)}' for key, value in run_overrides(
                     name, args.controller, stamped_cmd_vel=not args.no_cmd_vel,
                     realtime=args.realtime, traction_mu=traction_mu(args)).items()]
+            if args.interface == 'ros2_control' and name == 'sensor_bridge':
+                overrides.append('interface:=ros2_control')
+            if args.interface == 'ros2_control' and name == 'traction_controller':
+                overrides.append(f'effort_array_topic:={ROS2_CONTROL_COMMANDS}')
             graph.start(name, _node_args(controller_yaml, *overrides))
         listeners = 2          # body_estimator and traction_controller on wheel_states
+        ros2_control = args.interface == 'ros2_control'
+        # what the simulator publishes: read by the bridge (and the recorder) natively, by
+        # the bridge alone in ros2_control mode (which republishes wheel_states)
+        raw_topic = 'joint_states' if ros2_control else 'analog_inputs'
         if args.record:
             if _executable('bag_recorder') is None:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
@@ -566,7 +593,7 @@ def run(args) -> int:
         def wait_for_graph():
             # The simulator publishes its first sample at start-up: bring the graph up first.
             _wait(lambda: watcher.subscribers('wheel_states') >= listeners
-                  and watcher.subscribers('analog_inputs') >= 1
+                  and watcher.subscribers(raw_topic) >= 1
                   and watcher.subscribers('body_configuration') >= 1
                   and watcher.subscribers('wheel_references') >= 1
                   # matched TwistStamped readers: the reference generator, and the recorder
@@ -579,8 +606,8 @@ def run(args) -> int:
         # analog_inputs: the sensor bridge and the recorder (a recorder alone once let the
         # first samples go out before the bridge was matched, so runs started differently)
         graph.start('vehicle_sim', _sim_args(args) + [
-            '-p', f'min_subscribers:={listeners}',
-            '-p', f'min_analog_subscribers:={listeners - 1}',
+            '-p', f'min_subscribers:={1 if ros2_control else listeners}',
+            '-p', f'min_analog_subscribers:={1 if ros2_control else listeners - 1}',
             # and this run's driver (sim/odom: heading hold, samples; ground truth: α error)
             '-p', f'min_truth_subscribers:={listeners - 1}'])
         from std_srvs.srv import Trigger
@@ -632,7 +659,11 @@ def run(args) -> int:
         stop.restore()
     if not live:
         summary['wall_s'] = round(time.monotonic() - start, 3)
-        if args.record:
+        if args.video and code == 0:
+            summary['video'] = _render_video(args)
+        if video_tmp is not None:
+            video_tmp.cleanup()
+        elif args.record:
             summary['bag'] = str(args.record)
     summaries.append(summary)
     if args.summary_json:
@@ -710,6 +741,25 @@ def _next_episode(watcher, graph, seed: int, record, recorder) -> None:
         graph.start('bag_recorder', recorder + ['-p', f'output:={record}'])
         _wait(lambda: all(watcher.subscribers(t) >= n for t, n in before.items()), watcher,
               graph, 30.0, 'the next bag_recorder did not come up')
+
+
+def _render_video(args) -> dict:
+    """Render the recorded run to ``args.video``; return frames, render time and path."""
+    from chugo_vehicle.sim.config import load_scenario
+    from chugo_vehicle.sim.video import render_gif
+    key = 'slope_height_m' if args.scenario == 'slope' else 'step_height_m'
+    overrides = {key: args.height} if args.height is not None else {}
+    if args.angle is not None:
+        overrides['slope_angle_deg'] = args.angle
+    try:
+        info = render_gif(args.record, load_scenario(args.scenario, None, **overrides),
+                          args.video)
+    except ChugoError as exc:
+        print(f'chugo run: warning: no video: {exc}', file=sys.stderr)
+        return {'error': str(exc)}
+    print(f'chugo run: video {info["path"]} ({info["frames"]} frames, rendered in '
+          f'{info["render_s"]:.1f} s)')
+    return info
 
 
 def _wait(predicate, watcher, graph, timeout_s, why) -> None:

@@ -191,8 +191,10 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     from chugo_vehicle.cli.run import _scenarios, CMD_VEL_SIM_PERIOD_NS, traction_mu
     args = run_args(argv)
-    if args.realtime or args.no_cmd_vel:
-        raise ChugoError('the core engine runs lockstep with its own driver only')
+    if args.realtime or args.no_cmd_vel or getattr(args, 'interface', 'native') != 'native' \
+            or getattr(args, 'video', None):
+        raise ChugoError('the core engine runs lockstep with its own driver and the native '
+                         'interface only (no --video)')
     if args.controller not in CONTROLLERS:
         raise ChugoError(f'the core engine does not model controller {args.controller!r} '
                          f'(it models {", ".join(CONTROLLERS)}): use the graph engine')

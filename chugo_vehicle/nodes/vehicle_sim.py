@@ -30,8 +30,8 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
@@ -39,6 +39,7 @@ from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, named_values,
                                          ns_to_stamp, stamp_to_ns, steady_clock)
 from chugo_vehicle.nodes._main import run_node
+from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
 from chugo_vehicle.sim.node_params import (body_twist, build_simulator, EPISODE_PARAMETERS,
                                            MODES, param_specs, PARAMETERS, SimNodeParams,
                                            validate)
@@ -67,8 +68,20 @@ class VehicleSimNode(Node):
         self._new_episode()
         reliable, latched = CONTROL_QOS, LATCHED_QOS
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', reliable)
-        self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
-        self._analog_pub = self.create_publisher(JointState, 'analog_inputs', reliable)
+        self._face = None              # ros2_control mode: nodes/_ros2_control.py
+        self._command_topic = 'wheel_effort_commands'
+        if self.params.interface == 'ros2_control':
+            self._face = Ros2ControlFace(self.sim.wheel_names)
+            self._command_topic = self.params.command_topic
+            self._wheel_pub = self.create_publisher(JointState, 'joint_states', reliable)
+            self._analog_pub = self.create_publisher(Imu, 'imu', reliable)
+            self.create_subscription(Float64MultiArray, self._command_topic,
+                                     self._on_array_command, reliable)
+        else:
+            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
+            self._analog_pub = self.create_publisher(JointState, 'analog_inputs', reliable)
+            self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
+                                     reliable)
         self._desc_pub = self.create_publisher(String, 'robot_description', latched)
         self._odom_pub = self.create_publisher(Odometry, 'sim/odom', reliable)
         self._config_pub = self.create_publisher(JointState, 'sim/body_configuration',
@@ -77,8 +90,6 @@ class VehicleSimNode(Node):
                                                 reliable)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'sim/scenario_status',
                                                  reliable)
-        self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
-                                 reliable)
         self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
             if self.params.mode == 'lockstep' else 0
         self._step_ns = int(round(1e9 / self.params.control_rate_hz))
@@ -160,7 +171,7 @@ class VehicleSimNode(Node):
             min(self._odom_pub.get_subscription_count(),
                 self._config_pub.get_subscription_count()) >= \
             self.params.min_truth_subscribers and \
-            self.count_publishers('wheel_effort_commands') > 0
+            self.count_publishers(self._command_topic) > 0
         if ready and self._graph_ready_since is None:
             self._graph_ready_since = now
         # a short grace after discovery so the reliable endpoints are matched both ways
@@ -217,6 +228,25 @@ class VehicleSimNode(Node):
         self._torque_ready = True
         self._advance_if_answered()
 
+    def _on_array_command(self, msg):
+        """ros2_control mode: the first valid array after sample t answers t."""
+        try:
+            tau = self._face.parse_command(msg)
+        except ChugoError as exc:
+            self.rejected_commands += 1
+            self.get_logger().warn(f'{self._command_topic} dropped: {exc}',
+                                   throttle_duration_sec=2.0)
+            return
+        if self.params.mode == 'realtime':
+            self.sim.apply_torques(tau)
+            return
+        if self.sim.status.ended or self._torque_ready:
+            self.stale_commands += 1
+            return
+        self.sim.apply_torques(tau)
+        self._torque_ready = True
+        self._advance_if_answered()
+
     def _on_cmd_vel(self, msg):
         if len(self._cmd_stamps) > 1000:  # stamps far ahead of the simulation: garbage
             self._cmd_stamps.clear()
@@ -268,15 +298,19 @@ class VehicleSimNode(Node):
         stamp = ns_to_stamp(sample.stamp_ns)
         self._clock_pub.publish(ClockMsg(clock=stamp))
         names = list(self.sim.wheel_names)
-        wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
-                            velocity=sample.wheel_velocity_radps.tolist(),
-                            effort=sample.wheel_effort_nm.tolist())
-        wheels.header.stamp = stamp
-        self._wheel_pub.publish(wheels)
-        analog = JointState(name=list(self.sim.analog_names),
-                            position=sample.analog_v.tolist())
-        analog.header.stamp = stamp
-        self._analog_pub.publish(analog)
+        if self._face is not None:     # ros2_control mode
+            self._wheel_pub.publish(self._face.joint_states(stamp, sample))
+            self._analog_pub.publish(self._face.imu(stamp, sample))
+        else:
+            wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
+                                velocity=sample.wheel_velocity_radps.tolist(),
+                                effort=sample.wheel_effort_nm.tolist())
+            wheels.header.stamp = stamp
+            self._wheel_pub.publish(wheels)
+            analog = JointState(name=list(self.sim.analog_names),
+                                position=sample.analog_v.tolist())
+            analog.header.stamp = stamp
+            self._analog_pub.publish(analog)
         truth = sample.truth
         self._odom_pub.publish(self._odometry(stamp, truth))
         q = JointState(name=list(BodyConfiguration.NAMES),

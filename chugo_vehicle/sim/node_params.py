@@ -21,6 +21,7 @@ from chugo_vehicle.sim.config import load_scenario, load_sim_config
 from chugo_vehicle.sim.simulator import VehicleSimulator
 
 MODES = ('lockstep', 'realtime')
+INTERFACES = ('native', 'ros2_control')
 #: What may change between episodes on a live node (set them, then call ``~/reset_episode``);
 #: every other parameter is read at start only.
 EPISODE_PARAMETERS = ('scenario', 'profile', 'seed', 'step_height_m', 'slope_angle_deg',
@@ -53,6 +54,8 @@ class SimNodeParams:
     exit_on_end: bool = True
     sim_config_file: str | None = None
     scenarios_file: str | None = None
+    interface: str = 'native'
+    command_topic: str = 'effort_controller/commands'
 
 
 # name: (default, description, (min, max) or None)
@@ -98,6 +101,11 @@ PARAMETERS = {
     'exit_on_end': (True, 'shut down (exit 0) once the scenario has ended', None),
     'sim_config_file': ('', 'path of sim.yaml; empty = the installed config', None),
     'scenarios_file': ('', 'path of scenarios.yaml; empty = the installed config', None),
+    # ros2_control interface mode (nodes/_ros2_control.py)
+    'interface': ('native', 'native (wheel_states, analog_inputs, wheel_effort_commands) or '
+                  'ros2_control (joint_states, imu, a Float64MultiArray of efforts)', None),
+    'command_topic': ('effort_controller/commands', 'ros2_control: the effort array topic',
+                      None),
 }
 
 
@@ -132,6 +140,9 @@ def validate(raw: dict) -> SimNodeParams:
     if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
         raise ChugoError(f'parameter physics_rate_hz ({raw["physics_rate_hz"]}) must be an '
                          f'integer multiple of control_rate_hz ({raw["control_rate_hz"]})')
+    if str(raw['interface']).strip() not in INTERFACES:
+        raise ChugoError(f"parameter interface: one of {', '.join(INTERFACES)}, got "
+                         f"{raw['interface']!r}")
     return SimNodeParams(
         scenario=str(raw['scenario']).strip(), profile=str(raw['profile']).strip(),
         mode=raw['mode'], seed=int(raw['seed']),
@@ -149,7 +160,8 @@ def validate(raw: dict) -> SimNodeParams:
         wheel_mu_kinetic=optional('wheel_mu_kinetic'),
         gui=bool(raw['gui']), exit_on_end=bool(raw['exit_on_end']),
         sim_config_file=str(raw['sim_config_file']).strip() or None,
-        scenarios_file=str(raw['scenarios_file']).strip() or None)
+        scenarios_file=str(raw['scenarios_file']).strip() or None,
+        interface=str(raw['interface']).strip(), command_topic=str(raw['command_topic']).strip())
 
 
 def build_simulator(params: SimNodeParams):
