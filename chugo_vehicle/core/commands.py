@@ -5,6 +5,8 @@ previous one; every limit of 0 is off (``config/controller.yaml``, ``reference_g
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 
@@ -26,3 +28,23 @@ def limit_twist(twist: np.ndarray, previous: np.ndarray | None, dt_s: float,
             step = alpha_max * dt_s
             out[2] = float(np.clip(out[2], previous[2] - step, previous[2] + step))
     return out
+
+
+def command_in_effect(stamped: deque, t: float, first: bool, now_s: float):
+    """Return (age [s], twist) of the stamped command in effect at sample ``t``, or None.
+
+    ``stamped`` holds (stamp [s] or None, receipt [s], twist) in arrival order. The
+    last-arrived eligible command wins: unstamped, or stamped before ``t`` (at ``t`` too for
+    the first sample); the commands that arrived before it are dropped from ``stamped``.
+    An unstamped command's age is counted from its receipt (``now_s``, the same clock).
+    """
+    chosen = None
+    for index, (stamp, _, _) in enumerate(stamped):
+        if stamp is None or stamp < t or (first and stamp <= t):
+            chosen = index
+    if chosen is None:
+        return None
+    for _ in range(chosen):
+        stamped.popleft()
+    stamp, receipt, twist = stamped[0]
+    return (t - stamp if stamp is not None else now_s - receipt), twist

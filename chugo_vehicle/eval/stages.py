@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
-from chugo_vehicle.core.commands import limit_twist
+from chugo_vehicle.core.commands import command_in_effect, limit_twist
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
@@ -158,18 +158,6 @@ class ReferenceStage:
             return
         self._stamped.append((stamp if stamp > 0.0 else None, receipt_s, twist))
 
-    def _in_effect(self, t: float, first: bool, now_s: float):
-        chosen = None
-        for index, (stamp, _, _) in enumerate(self._stamped):
-            if stamp is None or stamp < t or (first and stamp <= t):
-                chosen = index
-        if chosen is None:
-            return None
-        for _ in range(chosen):
-            self._stamped.popleft()
-        stamp, receipt, twist = self._stamped[0]
-        return (t - stamp if stamp is not None else now_s - receipt), twist
-
     def update(self, t: float, values: np.ndarray | None, now_s: float) -> np.ndarray | None:
         """Return ω_ref for the configuration sample at ``t`` (None: nothing published)."""
         if values is None:
@@ -190,7 +178,7 @@ class ReferenceStage:
         self._last_t = t
         s = self.settings
         twist = np.zeros(3)
-        command = self._in_effect(t, first, now_s)
+        command = command_in_effect(self._stamped, t, first, now_s)
         if command is not None:
             if command[0] > s.cmd_vel_timeout_s:
                 self.timeouts += 1

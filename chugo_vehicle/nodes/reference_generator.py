@@ -23,7 +23,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from chugo_vehicle.core.commands import limit_twist
+from chugo_vehicle.core.commands import command_in_effect, limit_twist
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.params import reference_settings, reference_specs
@@ -119,21 +119,8 @@ class ReferenceGenerator(Node):
         return twist
 
     def _stamped_command(self, t: float, first: bool):
-        """Return (age [s], twist) of the stamped command in effect at sample ``t``, or None.
-
-        The last-arrived eligible command wins: unstamped, or stamped before ``t`` (at ``t``
-        too for the first sample). Commands that arrived before it are dropped.
-        """
-        chosen = None
-        for index, (stamp, _, _) in enumerate(self._stamped):
-            if stamp is None or stamp < t or (first and stamp <= t):
-                chosen = index
-        if chosen is None:
-            return None
-        for _ in range(chosen):
-            self._stamped.popleft()
-        stamp, receipt, twist = self._stamped[0]
-        return (t - stamp if stamp is not None else self._now_s() - receipt), twist
+        """Return (age [s], twist) of the stamped command in effect at sample ``t``, or None."""
+        return command_in_effect(self._stamped, t, first, self._now_s())
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
