@@ -179,7 +179,7 @@ class VehicleSimNode(Node):
         if not (settled or now >= self._graph_deadline):
             return
         self._start_timer.cancel()
-        if not settled:
+        if not settled and self.params.mode == 'lockstep':   # realtime starts at once
             self.get_logger().warn(
                 f'no controller after {self.params.graph_wait_s} s: starting anyway')
         self._publish(self.sim.sample())
