@@ -84,16 +84,24 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
         for name in CONTROL:
             procs[name].proc.send_signal(signal.SIGKILL)
             procs[name].proc.wait(timeout=10)
-            x0 = odom[-1].pose.pose.position.x
+            odom_at_kill = odom[-1]
+            x0 = odom_at_kill.pose.pose.position.x
             for _ in range(10 if name != 'reference_generator' else 80):
                 cmd.publish(twist)                # 0.5 s without the node (generator: 4 s)
                 probe.spin(0.05)
             if name == 'reference_generator':
                 # Stale references, fresh wheel feedback: the wheels are braked to rest.
                 moved = odom[-1].pose.pose.position.x - x0
-                print(f'without references the vehicle moved {moved:.3f} m, '
-                      f'speed {odom[-1].twist.twist.linear.x:.3f} m/s at the end')
-                assert moved < 0.1 and abs(odom[-1].twist.twist.linear.x) < 0.02
+                # braked, not coasting (it coasted 0.8 m before): the vehicle never gets
+                # 0.1 m from where the generator died. Its speed rings around 0 under the
+                # PID (ki 30; -0.022 m/s seen in one sample), so one sample's speed is not
+                # the property.
+                t_kill = _stamp_s(odom_at_kill)
+                excursion = max(abs(m.pose.pose.position.x - x0) for m in odom
+                                if _stamp_s(m) >= t_kill)
+                print(f'without references the vehicle moved {moved:.3f} m, at most '
+                      f'{excursion:.3f} m from the kill point')
+                assert moved < 0.1 and excursion < 0.1
             killed_at = _stamp_s(wheels[-1])
             procs[name] = node_process(name, *node_args[name])
             started = time.monotonic()
