@@ -163,3 +163,69 @@ def ramp_to_rest(reference: np.ndarray, decel_radps2: float, dt_s: float) -> np.
     if peak > 0.0:
         return reference * (max(peak - decel_radps2 * dt_s, 0.0) / peak)
     return reference
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """One control step's answer: the torques and how they came about."""
+
+    torque_nm: np.ndarray
+    c: float
+    stale: bool          # no fresh reference: the wheels are being brought to rest
+    zeroed: bool         # no reference ever used since the start or a reset: zero torque
+    error: str = ''      # the PID refused its inputs (zero torque)
+
+
+class ControlStep:
+    """The traction controller's step for one wheel sample, as the node and the core engine run it.
+
+    Picks the reference's use (fresh: track it; stale: ramp the last one to rest at
+    ``stop_decel_radps2``; none ever: zero torque), derives dt from the last answered sample
+    (reset beyond 10 control periods), runs :class:`WheelPid` (eqs. 17-19) and, when given,
+    an ``allocate(raw, torque, c) -> (torque, c)`` step before the answer.
+
+    :param settings: the controller settings (``control_period_s``, ``stop_decel_radps2``).
+    """
+
+    def __init__(self, pid: WheelPid, settings):
+        self.pid = pid
+        self.settings = settings
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the references used and the last answer (a restart or a sensor timeout)."""
+        self.last_ref = None             # ω_ref of the last fresh reference used
+        self.brake_ref = None            # the ramp-to-rest reference while refs are stale
+        self.last_answer_t = None        # stamp of the last PID update [s]
+        self.pid.reset()
+
+    def step(self, t: float, reference: np.ndarray | None, omega: np.ndarray,
+             allocate=None) -> StepOutput:
+        """Answer the wheel sample at ``t`` [s]; ``reference`` None means stale or missing."""
+        s = self.settings
+        stale = reference is None
+        if stale and self.last_ref is None:
+            self.pid.reset()
+            self.last_answer_t = None
+            return StepOutput(np.zeros(len(omega)), 1.0, True, True)
+        dt = s.control_period_s if self.last_answer_t is None else t - self.last_answer_t
+        if not 0.0 < dt <= 10.0 * s.control_period_s:
+            self.pid.reset()
+            dt = s.control_period_s
+        if stale:
+            ref = self.last_ref if self.brake_ref is None else self.brake_ref
+            target = self.brake_ref = ramp_to_rest(ref, s.stop_decel_radps2, dt)
+        else:
+            target = self.last_ref = reference
+            self.brake_ref = None
+        error = ''
+        try:
+            result = self.pid.update(target, omega, dt)
+            torque, c = result.torque_nm, result.c
+            if allocate is not None:
+                torque, c = allocate(result.raw_torque_nm, torque, c)
+        except ChugoError as exc:            # defensive: the callers checked the inputs
+            torque, c, error = np.zeros(len(omega)), 1.0, str(exc)
+            self.pid.reset()
+        self.last_answer_t = t
+        return StepOutput(torque, c, stale, False, error)

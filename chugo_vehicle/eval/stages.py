@@ -20,7 +20,7 @@ from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOd
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import CHANNELS
-from chugo_vehicle.core.pid import ramp_to_rest, WheelPid
+from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.core.vehicle import VehicleDescription
@@ -201,13 +201,14 @@ class ControllerStage:
     :class:`TorqueAllocator` inside ``traction_mu``·N̂, N̂ from the configuration stamp-matched
     like the reference (:func:`matched_configuration`); eq. (19) last; the node's fallbacks
     (no fresh configuration, infeasible) are counted. Stale references with a reference used
-    before: the node's ramp to rest (:func:`ramp_to_rest`).
+    before: the node's ramp to rest. The step itself is the node's :class:`ControlStep`.
     """
 
     def __init__(self, vehicle: VehicleDescription, settings):
         self.settings = settings
         self.n = len(vehicle.wheel_names)
         self.pid = WheelPid(self.n, settings.gains)
+        self.control = ControlStep(self.pid, settings)
         self.loads = LoadModel(vehicle)
         self.allocator = TorqueAllocator(vehicle, settings.traction_mu)
         self._refs = deque(maxlen=32)          # (stamp [s], ω_ref (n,))
@@ -225,10 +226,7 @@ class ControllerStage:
         self._ref_stamps.reset()
         self._configs.clear()
         self._config_stamps.reset()
-        self._last_ref = None
-        self._brake_ref = None
-        self._last_answer_t = None
-        self.pid.reset()
+        self.control.reset()
 
     def _valid(self, values: np.ndarray) -> bool:
         return bool(np.isfinite(values).all()) and \
@@ -283,29 +281,10 @@ class ControllerStage:
         stale = ref is None or t - ref[0] > s.reference_timeout_s
         if stale:
             self.reference_timeouts += 1
-        if stale and self._last_ref is None:
-            self.pid.reset()
-            self._last_answer_t = None
-            return np.zeros(self.n)
-        dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
-        if not 0.0 < dt <= 10.0 * s.control_period_s:
-            self.pid.reset()
-            dt = s.control_period_s
-        if stale:
-            ref = self._last_ref if self._brake_ref is None else self._brake_ref
-            target = self._brake_ref = ramp_to_rest(ref, s.stop_decel_radps2, dt)
-        else:
-            target = self._last_ref = ref[1]
-            self._brake_ref = None
-        try:
-            result = self.pid.update(target, omega, dt)
-            torque, c = result.torque_nm, result.c
-            if s.allocation == 'load':
-                torque, c = self._allocate(t, result.raw_torque_nm, torque, c)
-        except ChugoError:
-            torque, c = np.zeros(self.n), 1.0
-            self.pid.reset()
-        self._last_answer_t = t
+        allocate = (lambda raw, torque, c: self._allocate(t, raw, torque, c)) \
+            if s.allocation == 'load' else None
+        out = self.control.step(t, None if stale else ref[1], omega, allocate)
+        torque, c = out.torque_nm, out.c
         if c < 1.0:
             self.saturated_cycles += 1
         return torque

@@ -48,7 +48,7 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
 from chugo_vehicle.core.params import controller_settings, controller_specs
-from chugo_vehicle.core.pid import ramp_to_rest, WheelPid
+from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
@@ -69,6 +69,7 @@ class TractionController(Node):
         self._specs = controller_specs(limit)
         self.settings = controller_settings(declare_all(self, self._specs), limit)
         self.pid = WheelPid(len(self.wheel_names), self.settings.gains)
+        self.control = ControlStep(self.pid, self.settings)   # eqs. (17)-(19), braking
         self.loads = LoadModel(self.vehicle)
         self.allocator = TorqueAllocator(self.vehicle, self.settings.traction_mu)
         self._configs = deque(maxlen=32)   # (stamp [s], BodyConfiguration)
@@ -83,14 +84,11 @@ class TractionController(Node):
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
-        self._last_answer_t = None         # stamp of the last PID update [s]
         self._pending = None               # (t, ω, header, deadline [monotonic s])
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
         self._last_answered_ns = None      # stamp of the last answered sample [ns]
         self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
-        self._last_ref = None              # ω_ref (n,) of the last fresh reference used
-        self._brake_ref = None             # ramp-to-rest reference while refs are stale
         self._ref_stamps = StampGuard()
         self._config_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
@@ -124,6 +122,7 @@ class TractionController(Node):
 
     def _apply(self, settings):
         self.pid.set_gains(settings.gains)
+        self.control.settings = settings
         self.allocator.set_mu(settings.traction_mu)
         self.settings = settings
         self._update_values()
@@ -256,14 +255,11 @@ class TractionController(Node):
         """Start over on a new timeline of wheel samples (the stamp policy's restart)."""
         self._refs.clear()
         self._ref_stamps.reset()
-        self._last_ref = None
-        self._brake_ref = None
         self._configs.clear()
         self._config_stamps.reset()
         self._prev_sample_t = None
-        self._last_answer_t = None
         self._pending = None
-        self.pid.reset()
+        self.control.reset()
         self.diag.count('resets')
 
     def _reference_ready(self, t: float, prev: float | None = None) -> bool:
@@ -290,8 +286,8 @@ class TractionController(Node):
             return
         if time.monotonic() - self._last_arrival > self.settings.sensor_timeout_s:
             self._zeroed = True
-            self.pid.reset()
-            self._last_answer_t = None
+            self.control.last_answer_t = None     # the next answer starts dt afresh
+            self.control.pid.reset()
             self.diag.count('sensor_timeouts')
             self.diag.set_status(ERROR, 'wheel_states timed out: zero torque')
             # A safety command never carries the stamp of a sample already answered (sim time
@@ -322,45 +318,22 @@ class TractionController(Node):
             if rt < t:
                 ref = (rt, values)
                 break
-        n = len(self.wheel_names)
         stale = ref is None or t - ref[0] > s.reference_timeout_s
         if stale:
             self.diag.count('reference_timeouts')
-        if stale and self._last_ref is None:
-            torque = np.zeros(n)
-            c = 1.0
-            self.pid.reset()
-            self._last_answer_t = None
+        allocate = (lambda raw, torque, c: self._allocate(t, raw, torque, c)) \
+            if s.allocation == 'load' else None
+        out = self.control.step(t, None if stale else ref[1], omega, allocate)
+        torque, c = out.torque_nm, out.c
+        if out.error:
+            self.diag.drop('pid_rejected', out.error)
+        if out.zeroed:
             self.diag.set_status(WARN, 'no fresh wheel_references: zero torque')
+        elif stale:
+            self.diag.set_status(WARN, 'no fresh wheel_references: bringing the wheels to rest')
         else:
-            dt = s.control_period_s if self._last_answer_t is None else t - self._last_answer_t
-            if not 0.0 < dt <= 10.0 * s.control_period_s:
-                self.pid.reset()
-                dt = s.control_period_s
-            if stale:
-                target = self._braking_reference(dt)
-            else:
-                target = self._last_ref = ref[1]
-                self._brake_ref = None
-            try:
-                result = self.pid.update(target, omega, dt)
-                torque, c = result.torque_nm, result.c
-                if s.allocation == 'load':
-                    torque, c = self._allocate(t, result.raw_torque_nm, torque, c)
-            except ChugoError as exc:            # defensive: inputs were checked already
-                self.diag.drop('pid_rejected', str(exc))
-                torque, c = np.zeros(n), 1.0
-                self.pid.reset()
-            self._last_answer_t = t
-            if stale:
-                self.diag.set_status(WARN, 'no fresh wheel_references: bringing the wheels '
-                                     'to rest')
-            elif c >= 1.0:
-                self._last_age = t - ref[0]
-                self.diag.set_status(OK, 'ok')
-            else:
-                self._last_age = t - ref[0]
-                self.diag.set_status(OK, 'saturated')      # c is added in the report
+            self._last_age = t - ref[0]
+            self.diag.set_status(OK, 'ok' if c >= 1.0 else 'saturated')  # c: in the report
         self._last_c = c
         if c < 1.0:
             self.diag.count('saturated_cycles')
@@ -372,12 +345,6 @@ class TractionController(Node):
         self._pub.publish(msg)
         self._publish_array(torque)
         self.diag.count('published')
-
-    def _braking_reference(self, dt: float) -> np.ndarray:
-        """Return the ramp-to-rest reference one step of ``dt`` [s] further down."""
-        ref = self._last_ref if self._brake_ref is None else self._brake_ref
-        self._brake_ref = ramp_to_rest(ref, self.settings.stop_decel_radps2, dt)
-        return self._brake_ref
 
     def _refresh_values(self):
         """Format the last answer's c and reference age for the diagnostics report."""
