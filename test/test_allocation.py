@@ -15,6 +15,9 @@ from chugo_vehicle.core.vehicle import load_vehicle
 
 TAU_MAX = 10.0
 X_WHEELS = [0, 2, 3, 4, 6]      # wheel_1, 3, 4, 5, 7 push along x
+LATERAL = [1, 5]                # wheel_2, 6 push along y
+Y = np.array([w.position_m[1] for w in load_vehicle(
+    Path(__file__).resolve().parent.parent / 'config' / 'vehicle.yaml').wheels])
 
 PROTOTYPE = load_vehicle(Path(__file__).resolve().parent.parent / 'config' / 'vehicle.yaml')
 
@@ -37,6 +40,40 @@ def test_excess_moves_to_loaded_wheels_and_keeps_the_body_force(prototype):
     assert push[3] > 0.8                                 # the heavy middle wheel takes more
     assert push[0] == pytest.approx(push[2])             # symmetric wheels: no yaw moment
     assert push[4] == pytest.approx(push[6])
+
+
+def test_one_sided_excess_keeps_the_yaw_moment(prototype):
+    """Only wheel_1 (left rear) over its limit: Σp and Σy·p of the x wheels are both kept."""
+    allocator = TorqueAllocator(prototype, mu=0.8)
+    loads = LoadModel(prototype).estimate(BodyConfiguration()).wheel_n
+    limit = 0.8 * loads * prototype.wheel_radius_m
+    push = np.array([3.0, 0.0, 0.5, 2.0, 0.3, 0.0, 0.3])
+    tau = allocator._sign * push
+    result = allocator.allocate(tau, loads, TAU_MAX)
+    assert result.feasible
+    out = _push(allocator, result.torque_nm)
+    assert out[0] == pytest.approx(limit[0])
+    assert np.all(np.abs(out[X_WHEELS]) <= limit[X_WHEELS] + 1e-9)
+    assert out[X_WHEELS].sum() == pytest.approx(push[X_WHEELS].sum())
+    assert (Y * out)[X_WHEELS].sum() == pytest.approx((Y * push)[X_WHEELS].sum(), abs=1e-9)
+
+
+def test_a_wheel_at_a_face_takes_no_push_from_behind(prototype):
+    """Middle group at a face (α 90°): the rear's excess goes to the front, not the middle."""
+    allocator = TorqueAllocator(prototype, mu=1.0)
+    alpha = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0])
+    loads = np.array([30.0, 0.0, 30.0, 100.0, 40.0, 0.0, 40.0])
+    limit = loads * prototype.wheel_radius_m
+    push = np.array([3.0, 0.0, 3.0, 4.0, 1.0, 0.0, 1.0])
+    result = allocator.allocate(allocator._sign * push, loads, TAU_MAX, alpha)
+    assert result.feasible
+    out = _push(allocator, result.torque_nm)
+    assert out[3] == pytest.approx(4.0)                 # the face wheel keeps its own
+    assert out[[0, 2]] == pytest.approx(limit[[0, 2]])
+    assert out[[0, 2, 4, 6]].sum() == pytest.approx(8.0)
+    # Without the angles the old rule's middle wheel would have taken part of the excess.
+    flat = _push(allocator, allocator.allocate(allocator._sign * push, loads, TAU_MAX).torque_nm)
+    assert flat[3] > 4.0
 
 
 def test_within_limits_is_untouched(prototype):
@@ -101,4 +138,5 @@ def test_with_estimated_loads_over_random_configurations(q, tau):
     assert np.all(np.abs(result.torque_nm) <= TAU_MAX)
     if result.feasible and result.c == 1.0:
         limit = 0.4 * loads * PROTOTYPE.wheel_radius_m
-        assert np.all(np.abs(result.torque_nm) <= limit + 1e-6)
+        assert np.all(np.abs(result.torque_nm[X_WHEELS]) <= limit[X_WHEELS] + 1e-6)
+        np.testing.assert_array_equal(result.torque_nm[LATERAL], np.asarray(tau)[LATERAL])

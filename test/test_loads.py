@@ -51,6 +51,19 @@ def test_middle_at_a_face_needs_friction_and_presses_horizontally(prototype):
     assert est.friction_demand > 0.4
 
 
+def test_a_pitched_link_unloads_its_lateral_wheel(prototype):
+    """Level: the rear line's load in thirds; rear link pitched 10°: wheel_2 carries 0."""
+    model = LoadModel(prototype)
+    level = model.estimate(BodyConfiguration())
+    rear = level.group_n[0]
+    np.testing.assert_allclose(level.wheel_n[:3], rear / 3.0)
+    group = np.array([60.0, 100.0, 40.0])
+    pitched = model.split(group, BodyConfiguration(-0.17, 0.17, 0.0, 0.0, 0.0))
+    np.testing.assert_allclose(pitched[[0, 1, 2]], [30.0, 0.0, 30.0])
+    np.testing.assert_allclose(pitched[[4, 5, 6]], [40.0 / 3] * 3)    # front link level
+    assert pitched.sum() == pytest.approx(group.sum())
+
+
 def test_non_finite_configuration_is_rejected(prototype):
     """A NaN angle is an error, never a NaN load."""
     with pytest.raises(ChugoError, match='non-finite'):

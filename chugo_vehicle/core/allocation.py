@@ -2,21 +2,23 @@
 
 Each wheel i can pass at most ``μ̂·N̂_i`` of traction to the ground, i.e. a torque of
 ``L_i = μ̂·N̂_i·r``. The PID's torques (eq. 17) ignore that: a lightly loaded wheel asked for
-more spins, a heavily loaded one keeps headroom. The rule (``docs/traction.md``):
+more spins, a heavily loaded one keeps headroom. The rule (``docs/traction.md`` §2):
 
-1. Wheels are classed by their push direction (the unit ``drive`` vector up to sign): the
-   x-driving wheels and the lateral ones form separate classes, since only wheels pushing
-   along the same line can stand in for each other.
-2. In each class every wheel's push force ``f_i = sign_i·τ_i / r`` is clipped to ``±L_i/r``;
-   the clipped-off excess of each sign is given to the class's wheels pushing the same way
-   that have headroom, in proportion to their load N̂ (a wheel never beyond its own limit):
-   the class's total push — the body force along that line — is kept.
-3. If the headroom of a class is too small for its excess the allocation is infeasible: the
-   plain PID torques are returned and the caller counts and warns.
+1. Only x-driving wheels whose grounds have parallel tangents can stand in for each other:
+   a wheel's traction acts along its group's ground tangent (contact angle α), and at a face
+   (α ≈ 90°) the normal load N̂ is itself the reaction to the push of the wheels behind —
+   moving their torque to the wheel at the face lowers the very load that limit stands on.
+   The x-driving wheels are therefore split into *tangent sets*: groups whose α differ by at
+   most :data:`TANGENT_TOLERANCE_RAD` (single linkage). The lateral wheels are left alone:
+   two lateral wheels at different x cannot trade force without a yaw moment.
+2. In each set every push ``p_i = sign_i·τ_i`` is kept inside ``±L_i`` by the smallest change
+   weighted by the load, ``min Σ Δ_i²/N̂_i``, that keeps the set's total push Σp (the force
+   along the tangent) *and* its yaw moment Σ y_i·p_i (an active-set least squares: wheels
+   beyond their limit are fixed at it, the others share the rest in proportion to N̂,
+   shifted along y so the moment stays).
+3. If a set cannot meet both sums inside its limits the allocation is infeasible: the plain
+   PID torques are returned and the caller counts and warns.
 4. Eq. (19)'s common saturation c = min(τmax/|τ_i|) is applied last, in every case.
-
-Left–right symmetric wheels with equal loads receive equal shares, so a straight run gets no
-yaw moment from the redistribution.
 """
 from __future__ import annotations
 
@@ -32,6 +34,9 @@ from chugo_vehicle.core.vehicle import VehicleDescription
 
 #: Default μ̂: Table I's static friction (the ``paper`` profile).
 DEFAULT_TRACTION_MU = 0.4
+#: Groups whose contact angles differ by at most this share a tangent set [rad]: a force
+#: moved between tangents δ apart turns by δ, a side force of ≤ 17 % of the moved force.
+TANGENT_TOLERANCE_RAD = math.radians(10.0)
 
 
 @dataclass(frozen=True)
@@ -56,12 +61,10 @@ class TorqueAllocator:
         self.n = len(vehicle.wheels)
         self.mu = self._check_mu(mu)
         self._sign = np.array([float(w.sign) for w in vehicle.wheels])
-        classes = {}
-        for i, w in enumerate(vehicle.wheels):
-            dx, dy = w.drive
-            key = (round(abs(dx), 6), round(dy if dx == 0.0 else math.copysign(1, dx) * dy, 6))
-            classes.setdefault(key, []).append(i)
-        self._classes = [np.array(c) for c in classes.values()]
+        # Push along base_link x: sign·drive_x (a mirrored x wheel pushes along −drive).
+        self._x_wheels = np.array([i for i, w in enumerate(vehicle.wheels) if w.drives_x])
+        self._x_dir = np.array([math.copysign(1.0, w.drive[0]) for w in vehicle.wheels])
+        self._y = np.array([w.position_m[1] for w in vehicle.wheels])
 
     @staticmethod
     def _check_mu(mu: float) -> float:
@@ -75,66 +78,94 @@ class TorqueAllocator:
         self.mu = self._check_mu(mu)
 
     def allocate(self, torques: Sequence[float], wheel_loads_n: Sequence[float],
-                 torque_max_nm: float) -> AllocationResult:
+                 torque_max_nm: float,
+                 contact_angles_rad: Sequence[float] | None = None) -> AllocationResult:
         """Return the allocated, commonly saturated torques.
 
         :param torques: the PID torques τ_i of eq. (17) [N·m], finite.
         :param wheel_loads_n: N̂_i per wheel [N]; non-finite or negative entries count as 0.
         :param torque_max_nm: τmax of eq. (18), > 0.
+        :param contact_angles_rad: α of each wheel's group [rad] (``LoadEstimate.wheel_alpha``);
+            None: every ground parallel (flat). Non-finite entries count as 0.
         :raises ChugoError: on wrong lengths, non-finite torques or a bad τmax.
         """
         tau = np.asarray(torques, dtype=float)
         loads = np.asarray(wheel_loads_n, dtype=float)
-        if tau.shape != (self.n,) or loads.shape != (self.n,):
-            raise ChugoError(f'allocation: expected {self.n} torques and loads, got '
-                             f'{tau.shape} and {loads.shape}')
+        alpha = np.zeros(self.n) if contact_angles_rad is None else \
+            np.asarray(contact_angles_rad, dtype=float)
+        if tau.shape != (self.n,) or loads.shape != (self.n,) or alpha.shape != (self.n,):
+            raise ChugoError(f'allocation: expected {self.n} torques, loads and angles, got '
+                             f'{tau.shape}, {loads.shape} and {alpha.shape}')
         if not np.all(np.isfinite(tau)):
             raise ChugoError('allocation: non-finite torque')
         if not math.isfinite(torque_max_nm) or torque_max_nm <= 0.0:
             raise ChugoError(f'allocation: torque_max_nm must be finite and > 0, '
                              f'got {torque_max_nm}')
-        loads = np.where(np.isfinite(loads) & (loads > 0.0), loads, 0.0)
-        push = self._sign * tau                      # f_i·r along +drive [N·m]
-        limit = np.minimum(self.mu * loads * self.r, 1e9)
+        loads = np.where(np.isfinite(loads) & (loads > 0.0), np.minimum(loads, 1e9), 0.0)
+        alpha = np.where(np.isfinite(alpha), alpha, 0.0)
+        push = self._sign * self._x_dir * tau        # traction torque along +x [N·m]
+        limit = self.mu * loads * self.r
         out = push.copy()
         feasible = True
-        for members in self._classes:
-            moved = self._redistribute(push[members], limit[members], loads[members])
+        for members in self.tangent_sets(alpha):
+            moved = self._redistribute(push[members], limit[members], loads[members],
+                                       self._y[members])
             if moved is None:
                 feasible = False
                 break
             out[members] = moved
-        if not feasible:
-            out = push
-        allocated = self._sign * out
+        allocated = self._sign * self._x_dir * out if feasible else tau
         saturated, c = saturate_common(allocated, torque_max_nm)      # eq. (19), last
         return AllocationResult(torque_nm=saturated, c=c, feasible=feasible,
                                 moved_nm=float(np.sum(np.abs(allocated - tau))))
 
+    def tangent_sets(self, alpha: np.ndarray) -> list:
+        """Return the x-driving wheels split by their grounds' tangent (index arrays)."""
+        idx = self._x_wheels
+        order = idx[np.argsort(alpha[idx], kind='stable')]
+        sets, current = [], [order[0]]
+        for i in order[1:]:
+            if alpha[i] - alpha[current[-1]] <= TANGENT_TOLERANCE_RAD:
+                current.append(i)
+            else:
+                sets.append(np.array(sorted(current)))
+                current = [i]
+        sets.append(np.array(sorted(current)))
+        return sets
+
     @staticmethod
-    def _redistribute(push, limit, loads):
-        """Return one class's pushes within ±limit with the sum of each sign kept, or None."""
-        clipped = np.clip(push, -limit, limit)
-        for sign in (1.0, -1.0):
-            excess = float(np.sum(sign * (push - clipped) * (sign * push > 0.0)))
-            if excess <= 0.0:
-                continue
-            # Wheels already pushing this way (or idle) with headroom take the excess.
-            takers = (sign * clipped >= 0.0) & (sign * clipped < limit)
-            room = np.where(takers, limit - sign * clipped, 0.0)
-            if float(room.sum()) < excess:
-                return None
-            tolerance = 1e-12 * max(1.0, float(np.max(np.abs(push))))
-            for _ in range(len(push)):            # water-filling: at most n rounds
-                weight = np.where(takers, np.maximum(loads, 1e-12), 0.0)
-                give = np.minimum(excess * weight / weight.sum(), room)
-                clipped = clipped + sign * give
-                room = room - give
-                excess -= float(give.sum())
-                takers = takers & (room > tolerance)
-                if excess <= tolerance or not np.any(takers):
-                    break
-        return clipped
+    def _redistribute(push, limit, loads, y):
+        """Return one set's pushes within ±limit keeping Σp and Σy·p, or None if impossible.
+
+        Active-set weighted least squares: ``min Σ Δ²/N̂`` subject to the two sums, the wheels
+        beyond their limit fixed at it; at most one round per wheel.
+        """
+        if np.all(np.abs(push) <= limit):
+            return push
+        a = np.vstack([np.ones_like(y), y])           # rows: Σp, Σy·p
+        target = a @ push
+        scale = max(1.0, float(np.max(np.abs(push))))
+        fixed = np.zeros(len(push), dtype=bool)
+        q = push.copy()
+        for _ in range(len(push) + 1):
+            over = ~fixed & (np.abs(q) > limit * (1.0 + 1e-12))
+            if not over.any():
+                break
+            fixed |= over
+            q = np.where(fixed, np.clip(q, -limit, limit), push)
+            free = ~fixed
+            if not free.any():
+                break
+            w = np.maximum(loads[free], 1e-12 * max(1.0, float(loads.max())))
+            af = a[:, free]
+            rhs = target - a @ q
+            lam, *_ = np.linalg.lstsq((af * w) @ af.T, rhs, rcond=None)
+            q[free] = q[free] + w * (af.T @ lam)
+        residual = float(np.max(np.abs(a @ q - target)))
+        if not np.all(np.isfinite(q)) or residual > 1e-9 * scale or \
+                np.any(np.abs(q) > limit * (1.0 + 1e-9) + 1e-12):
+            return None
+        return np.clip(q, -limit, limit)
 
 
 def matched_configuration(configs, t: float, timeout_s: float):

@@ -14,6 +14,13 @@ assumptions: every group uses the same share of its load as traction, ``T_g = s�
 and within a group the load splits equally over its wheels (a rigid axle line on equally
 compliant contacts, roll level). The four equations are then linear in N for a given s and
 consistent only at the roots of a cubic in s; the root of least |s| is taken.
+
+Within a group the wheels of one axle line share its load on equally compliant contacts,
+except that a lateral wheel (one pushing along y) is a disc whose plane contains y: when its
+link pitches by φ the disc cambers and its lowest rim point rises by r·(1 − cos φ) against the
+x-driving wheels, which are discs in the x–z plane and keep their reach. Beyond a few degrees
+that lift exceeds the contacts' static sinkage and the lateral wheel carries nothing
+(:data:`LATERAL_UNLOAD_RAD`; ``docs/traction.md`` §1).
 """
 from __future__ import annotations
 
@@ -30,6 +37,10 @@ from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 GRAVITY_MPS2 = 9.80665
 #: The friction share s is searched within ±this (beyond it no real vehicle holds).
 MAX_FRICTION_DEMAND = 10.0
+#: Link pitch at which a lateral wheel's camber lift r·(1 − cos φ) reaches the static sinkage
+#: of the x-driving wheels (≈ 0.25 mm: ≈ 25 N on 1e5 N/m contacts, r = 66 mm → 5°); its
+#: share of the axle line's load falls linearly in (1 − cos φ) from 1 at level to 0 here.
+LATERAL_UNLOAD_RAD = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -38,6 +49,7 @@ class LoadEstimate:
 
     group_n: np.ndarray        # (3,) rear, middle, front normal load [N], >= 0
     wheel_n: np.ndarray        # (n,) per wheel, description order [N], >= 0
+    wheel_alpha: np.ndarray    # (n,) contact angle α of each wheel's group [rad]
     friction_demand: float     # s = T_g / N_g, the same for every group (signed, + = forward)
     consistent: bool           # False: no static solution, a clipped fallback was returned
 
@@ -72,7 +84,8 @@ class LoadModel:
                        for name, link in vehicle.links.items()}
         self._group_link = {g: vehicle.group_link(g) for g in GROUPS}
         self._group_index = np.array([GROUPS.index(w.group) for w in vehicle.wheels])
-        self._members = np.bincount(self._group_index, minlength=3).astype(float)
+        self._lateral = np.array([not w.drives_x for w in vehicle.wheels])
+        self._on_front = np.array([w.link == 'front' for w in vehicle.wheels])
         self.weight_n = vehicle.total_mass_kg * self.g
 
     def _place(self, x: float, z: float, link: str, q: BodyConfiguration):
@@ -136,9 +149,23 @@ class LoadModel:
                 group = np.full(3, self.weight_n / 3.0)
             best = (0.0, np.clip(group, 0.0, None))
         s, group = best
-        wheel = group[self._group_index] / self._members[self._group_index]
-        return LoadEstimate(group_n=group, wheel_n=wheel, friction_demand=float(s),
+        alphas = np.array([q.alpha_rear, q.alpha_middle, q.alpha_front])
+        return LoadEstimate(group_n=group, wheel_n=self.split(group, q),
+                            wheel_alpha=alphas[self._group_index], friction_demand=float(s),
                             consistent=consistent)
+
+    def split(self, group_n: np.ndarray, q: BodyConfiguration) -> np.ndarray:
+        """Return the per-wheel loads of the group loads ``group_n`` at configuration q.
+
+        x-driving wheels of a group share equally; a lateral wheel takes the share
+        ``f = max(0, 1 − (1 − cos φ)/(1 − cos φ0))`` of one wheel, φ its link's pitch
+        (θb rear, θb + θa front), φ0 = :data:`LATERAL_UNLOAD_RAD`.
+        """
+        pitch = np.where(self._on_front, q.theta_b + q.theta_a, q.theta_b)
+        lift = (1.0 - np.cos(pitch)) / (1.0 - math.cos(LATERAL_UNLOAD_RAD))
+        weight = np.where(self._lateral, np.clip(1.0 - lift, 0.0, 1.0), 1.0)
+        total = np.bincount(self._group_index, weights=weight, minlength=3)
+        return np.asarray(group_n)[self._group_index] * weight / total[self._group_index]
 
     @staticmethod
     def _friction_shares(a0, a1, b):

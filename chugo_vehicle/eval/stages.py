@@ -262,7 +262,8 @@ class ControllerStage:
             return torque, c
         estimate = self.loads.estimate(q)
         result = self.allocator.allocate(raw, estimate.wheel_n,
-                                         self.settings.gains.torque_max_nm)
+                                         self.settings.gains.torque_max_nm,
+                                         estimate.wheel_alpha)
         if not result.feasible:
             self.fallbacks['allocation_infeasible'] += 1
         return result.torque_nm, result.c

@@ -195,7 +195,8 @@ class TractionController(Node):
             return torque, c
         estimate = self.loads.estimate(q)
         result = self.allocator.allocate(raw, estimate.wheel_n,
-                                         self.settings.gains.torque_max_nm)
+                                         self.settings.gains.torque_max_nm,
+                                         estimate.wheel_alpha)
         self._last_demand = estimate.friction_demand
         if not result.feasible:
             self._fallback('allocation_infeasible', 'traction demand beyond traction_mu * '
