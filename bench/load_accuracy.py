@@ -3,7 +3,8 @@
 Runs the ROS-free closed loop (``chugo_vehicle.sim.harness``, fixed references) on flat,
 slope and step and compares each group's N̂ with the simulator's measured normal force
 (``truth.normal_force_n`` summed over the group). N̂ is computed from the true configuration
-of the same sample and of the sample before (what the controller has, one period late).
+of the same sample and of the sample before (what the controller has, one period late). The
+per-wheel split rule (``LoadModel.split``) is checked on the measured group loads.
 
     .venv/bin/python bench/load_accuracy.py            # writes bench/results/load_accuracy.json
 """
@@ -44,6 +45,18 @@ def measure(scenario: str, profile: str, seed: int = 0) -> dict:
     late = np.vstack([same[:1], same[:-1]])
     out = {'status': trace.status.text, 'samples': int(keep.sum()),
            'weight_n': model.weight_n}
+    # Per wheel: the split of each group's *measured* load by the model's rule (equal over
+    # the axle line, a lateral wheel unloading with its link's pitch) against the measured
+    # per-wheel force — the split rule alone, without the group estimate's error.
+    split = np.array([model.split(m, BodyConfiguration.from_sequence(q))
+                      for m, q in zip(measured, a['configuration'])])
+    equal = measured[:, groups] / np.bincount(groups, minlength=3)[groups]
+    wheel = a['normal_force_n']
+    out['wheel_split'] = {
+        w.name: {'rms_n': float(np.sqrt(np.mean((split - wheel)[keep, i] ** 2))),
+                 'rms_equal_thirds_n': float(np.sqrt(np.mean((equal - wheel)[keep, i] ** 2))),
+                 'measured_mean_n': float(np.mean(wheel[keep, i]))}
+        for i, w in enumerate(vehicle.wheels)}
     for name, est in (('same_sample', same), ('previous_sample', late)):
         err = (est - measured)[keep]
         out[name] = {g: {'rms_n': float(np.sqrt(np.mean(err[:, k] ** 2))),
@@ -62,6 +75,9 @@ def main() -> int:
         rms = ', '.join(f'{g} {v["rms_n"]:.1f} N (bias {v["mean_n"]:+.1f}, of '
                         f'{v["measured_mean_n"]:.1f})' for g, v in r['same_sample'].items())
         print(f'{name:5s} {r["status"]:10s} RMS {rms}')
+        split = ', '.join(f'{w} {v["rms_n"]:.1f} (thirds {v["rms_equal_thirds_n"]:.1f})'
+                          for w, v in r['wheel_split'].items())
+        print(f'      split RMS per wheel [N]: {split}')
     return 0
 
 
