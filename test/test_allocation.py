@@ -58,22 +58,33 @@ def test_one_sided_excess_keeps_the_yaw_moment(prototype):
     assert (Y * out)[X_WHEELS].sum() == pytest.approx((Y * push)[X_WHEELS].sum(), abs=1e-9)
 
 
-def test_a_wheel_at_a_face_takes_no_push_from_behind(prototype):
-    """Middle group at a face (α 90°): the rear's excess goes to the front, not the middle."""
+def test_a_group_on_another_tangent_takes_no_push(prototype):
+    """Middle group on a 45° incline: the rear's excess goes to the front, not the middle."""
     allocator = TorqueAllocator(prototype, mu=1.0)
-    alpha = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0])
+    alpha = np.array([0.0, 0.0, 0.0, np.pi / 4, 0.0, 0.0, 0.0])
     loads = np.array([30.0, 0.0, 30.0, 100.0, 40.0, 0.0, 40.0])
     limit = loads * prototype.wheel_radius_m
     push = np.array([3.0, 0.0, 3.0, 4.0, 1.0, 0.0, 1.0])
     result = allocator.allocate(allocator._sign * push, loads, TAU_MAX, alpha)
     assert result.feasible
     out = _push(allocator, result.torque_nm)
-    assert out[3] == pytest.approx(4.0)                 # the face wheel keeps its own
+    assert out[3] == pytest.approx(4.0)                 # the incline wheel keeps its own
     assert out[[0, 2]] == pytest.approx(limit[[0, 2]])
     assert out[[0, 2, 4, 6]].sum() == pytest.approx(8.0)
     # Without the angles the old rule's middle wheel would have taken part of the excess.
     flat = _push(allocator, allocator.allocate(allocator._sign * push, loads, TAU_MAX).torque_nm)
     assert flat[3] > 4.0
+
+
+def test_at_a_face_nothing_is_capped(prototype):
+    """Middle group at a face (α 90°): the pushers behind keep their PID torques."""
+    allocator = TorqueAllocator(prototype, mu=1.0)
+    alpha = np.array([0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0])
+    loads = np.array([30.0, 0.0, 30.0, 100.0, 40.0, 0.0, 40.0])
+    tau = allocator._sign * np.array([3.0, 0.0, 3.0, 4.0, 1.0, 0.0, 1.0])
+    result = allocator.allocate(tau, loads, TAU_MAX, alpha)
+    assert result.feasible and result.moved_nm == 0.0
+    np.testing.assert_array_equal(result.torque_nm, tau)
 
 
 def test_within_limits_is_untouched(prototype):

@@ -18,7 +18,11 @@ more spins, a heavily loaded one keeps headroom. The rule (``docs/traction.md`` 
    shifted along y so the moment stays).
 3. If a set cannot meet both sums inside its limits the allocation is infeasible: the plain
    PID torques are returned and the caller counts and warns.
-4. Eq. (19)'s common saturation c = min(τmax/|τ_i|) is applied last, in every case.
+4. While any group stands at a face (α ≥ :data:`FACE_ANGLE_RAD`) nothing is capped: the
+   face's normal load — the lift its wheel can get — grows with every newton the others push,
+   and a cap below their true limit (N̂ is 10–30 N off there) takes lift away, while torque
+   above it only spins a wheel that slips already.
+5. Eq. (19)'s common saturation c = min(τmax/|τ_i|) is applied last, in every case.
 """
 from __future__ import annotations
 
@@ -37,6 +41,9 @@ DEFAULT_TRACTION_MU = 0.4
 #: Groups whose contact angles differ by at most this share a tangent set [rad]: a force
 #: moved between tangents δ apart turns by δ, a side force of ≤ 17 % of the moved force.
 TANGENT_TOLERANCE_RAD = math.radians(10.0)
+#: A group whose contact angle is at least this stands at a face [rad] (cos = ½: more face
+#: than floor, the kinematics' α limit): the allocation then leaves every torque alone.
+FACE_ANGLE_RAD = math.radians(60.0)
 
 
 @dataclass(frozen=True)
@@ -107,7 +114,10 @@ class TorqueAllocator:
         limit = self.mu * loads * self.r
         out = push.copy()
         feasible = True
-        for members in self.tangent_sets(alpha):
+        # At a face the face's normal load is the push of the others: every newton they push
+        # is lift for the wheel at the face, so none of them is capped (docs/traction.md §2).
+        at_face = bool(np.any(alpha[self._x_wheels] >= FACE_ANGLE_RAD))
+        for members in ([] if at_face else self.tangent_sets(alpha)):
             moved = self._redistribute(push[members], limit[members], loads[members],
                                        self._y[members])
             if moved is None:
