@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import (ConfigurationEstimator, ConfigurationOdometry,
-                                          EstimatorSettings)
+from chugo_vehicle.core.estimator import ConfigurationEstimator, EstimatorSettings
 from chugo_vehicle.core.kinematics import BodyConfiguration, ReferenceModel
+from chugo_vehicle.core.odometry import ConfigurationOdometry
 from chugo_vehicle.core.sensors import AngleFilter
 
 GROUPS = ('rear', 'middle', 'front')

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chugo_vehicle.core.estimator import _Trail
+from chugo_vehicle.core.trail import Trail
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
 from chugo_vehicle.core.vehicle import load_vehicle
 
@@ -54,7 +54,7 @@ def test_pruned_projection_equals_the_full_search():
     """The trail projection with far segments pruned gives the full search's answer."""
     rng = np.random.default_rng(5)
     steps = rng.normal([0.003, 0.0], [0.0005, 0.002], (400, 2))
-    trail = _Trail(np.cumsum(steps, axis=0))
+    trail = Trail(np.cumsum(steps, axis=0))
     for _ in range(50):
         pts = trail.points[rng.integers(0, 400)] + rng.normal(0.0, 0.02, (31, 2))
         sigma_max = float(rng.uniform(0.2, trail.length))

@@ -1,4 +1,4 @@
-"""Online body-configuration estimate (θa, θb, α per axle group) and wheel odometry.
+"""Online body-configuration estimate (θa, θb, α per axle group).
 
 The paper measures θa (potentiometer) and θb (tilt meter) but does not say where the contact
 angle α comes from. This estimator obtains it online, without ground truth, from the
@@ -8,7 +8,7 @@ two-link geometry (``docs/estimator.md`` has the derivation and the measured err
    ground offset by the wheel radius — because the groups drive in file over the same ground.
    The front axle traces it first: its position ``F = M + L_f·e(θa + θb)`` relative to the
    middle axle ``M`` follows from the measured angles alone, so the estimator records the
-   front axle's path (the *trail*) as it goes.
+   front axle's path (the *trail*, ``core/trail.py``) as it goes.
 2. ``M`` advances along the trail by the wheel odometry: the slower of the middle-axle
    speeds the two rear-link groups imply (a slipping wheel over-reads, and on a climb all
    groups slip together), or the median over the three groups (``speed_rule``). The
@@ -34,7 +34,8 @@ from typing import Sequence
 import numpy as np
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.trail import Trail
 from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 
 
@@ -91,139 +92,6 @@ class ConfigurationEstimate:
     axle_speed_mps: float          # fused speed of the middle axle along its tangent
     correction_m: float            # how far the rear-link check moved M this update
     trail_points: int
-
-
-#: project() prunes far segments (exactly) when it would otherwise test more than this many.
-PRUNE_MIN_SEGMENTS = 48
-#: ... and at least this many points (one point against every segment is cheap already).
-PRUNE_MIN_POINTS = 8
-#: Closest segments (by bounding box) whose distances bound the search.
-PRUNE_SEED_SEGMENTS = 6
-#: Rounding margin of the pruning bound [m].
-PRUNE_MARGIN_M = 1e-9
-
-
-def _unit(phi):
-    return np.array([math.cos(phi), math.sin(phi)])
-
-
-class _Trail:
-    """A polyline of axle-centre positions with arc-length lookup.
-
-    The per-segment arrays (start, direction, squared length; x and z contiguous) are kept
-    between calls and rebuilt only when the trail changes: :meth:`project` and :meth:`at`
-    run several times per estimator update on the same trail.
-    """
-
-    def __init__(self, points: np.ndarray):
-        self.points = np.asarray(points, dtype=float)
-        self._update_arc()
-
-    def _update_arc(self):
-        pts = self.points
-        seg = np.diff(pts, axis=0)
-        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        self.arc = np.concatenate([[0.0], np.cumsum(self.seg_len)])
-        self._length = float(self.arc[-1])
-        self._px = np.ascontiguousarray(pts[:, 0])
-        self._pz = np.ascontiguousarray(pts[:, 1])
-        self._ax, self._az = self._px[:-1], self._pz[:-1]
-        self._dx = np.ascontiguousarray(seg[:, 0])
-        self._dz = np.ascontiguousarray(seg[:, 1])
-        self._length2 = np.maximum(self._dx * self._dx + self._dz * self._dz, 1e-18)
-        self._sqrt_length2 = np.sqrt(self._length2)
-        # Segment bounding boxes, for pruning in project().
-        self._bx0 = np.minimum(self._px[:-1], self._px[1:])
-        self._bx1 = np.maximum(self._px[:-1], self._px[1:])
-        self._bz0 = np.minimum(self._pz[:-1], self._pz[1:])
-        self._bz1 = np.maximum(self._pz[:-1], self._pz[1:])
-
-    @property
-    def length(self) -> float:
-        return self._length
-
-    def append(self, point: np.ndarray):
-        self.points = np.vstack([self.points, point])
-        self._update_arc()
-
-    def prune_before(self, sigma: float) -> float:
-        """Drop points entirely before arc length ``sigma``; return the arc shift."""
-        keep = int(np.searchsorted(self.arc, sigma, side='right')) - 1
-        if keep <= 0:
-            return 0.0
-        shift = float(self.arc[keep])
-        self.points = self.points[keep:]
-        self._update_arc()
-        return shift
-
-    def at(self, sigma):
-        """Return the point(s) at arc length(s) ``sigma`` (clamped to the trail)."""
-        sigma = np.clip(sigma, 0.0, self._length)
-        x = np.interp(sigma, self.arc, self._px)
-        z = np.interp(sigma, self.arc, self._pz)
-        return np.stack([x, z], axis=-1)
-
-    def at_xz(self, sigma: float) -> tuple[float, float]:
-        """Return the point at one arc length as floats (as :meth:`at`)."""
-        sigma = min(max(sigma, 0.0), self._length)
-        return (float(np.interp(sigma, self.arc, self._px)),
-                float(np.interp(sigma, self.arc, self._pz)))
-
-    def tangent(self, sigma: float, half_chord: float) -> float:
-        """Return the direction [rad] of the chord centred on ``sigma``."""
-        length = self._length
-        lo = max(0.0, sigma - half_chord)
-        hi = min(length, sigma + half_chord)
-        if hi - lo < 1e-9:
-            lo, hi = max(0.0, length - 2 * half_chord), length
-        ax, az = self.at_xz(lo)
-        bx, bz = self.at_xz(hi)
-        return math.atan2(bz - az, bx - ax)
-
-    def project(self, points: np.ndarray, sigma_max: float | None = None):
-        """Return (distance, arc length) of the nearest trail point for each of ``points``."""
-        pts = np.atleast_2d(points)
-        ax, az, dx, dz = self._ax, self._az, self._dx, self._dz
-        length2 = self._length2
-        sqrt_length2 = self._sqrt_length2
-        n = len(dx)
-        if sigma_max is not None:
-            n = max(1, int(np.searchsorted(self.arc, sigma_max, side='right')))
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        index = None
-        if n > PRUNE_MIN_SEGMENTS and len(pts) >= PRUNE_MIN_POINTS:
-            index = self._near_segments(pts, n)
-            ax, az, dx, dz = ax[index], az[index], dx[index], dz[index]
-            length2 = length2[index]
-        elif n < len(dx):
-            ax, az, dx, dz, length2 = ax[:n], az[:n], dx[:n], dz[:n], length2[:n]
-        # Same operations, per component, as the (m, k, 2) form: identical numbers.
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0, 1.0)   # (m, k)
-        dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
-        local = np.argmin(dist, axis=1)
-        rows = np.arange(pts.shape[0])
-        best = local if index is None else index[local]
-        sigma = self.arc[best] + u[rows, local] * sqrt_length2[best]
-        return dist[rows, local], sigma
-
-    def _near_segments(self, pts: np.ndarray, n: int) -> np.ndarray:
-        """Return, in order, the indices (< n) of every segment that can be nearest to a point.
-
-        Exact pruning: a segment whose bounding box is farther from the points' bounding box
-        than the worst nearest distance over a few close segments cannot be the nearest one
-        of any point (a margin covers rounding), so :meth:`project` gives the same answer.
-        """
-        qx0, qz0 = pts.min(axis=0)
-        qx1, qz1 = pts.max(axis=0)
-        gap_x = np.maximum(np.maximum(self._bx0[:n] - qx1, qx0 - self._bx1[:n]), 0.0)
-        gap_z = np.maximum(np.maximum(self._bz0[:n] - qz1, qz0 - self._bz1[:n]), 0.0)
-        bound = np.hypot(gap_x, gap_z)
-        seed = np.argpartition(bound, PRUNE_SEED_SEGMENTS)[:PRUNE_SEED_SEGMENTS]
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        ax, az, dx, dz = self._ax[seed], self._az[seed], self._dx[seed], self._dz[seed]
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed], 0.0, 1.0)
-        worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
-        return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
 
 
 class ConfigurationEstimator:
@@ -290,7 +158,7 @@ class ConfigurationEstimator:
         for a, b in ((behind, r), (r, m), (m, f)):
             n = max(1, int(math.ceil(np.hypot(*(b - a)) / s.trail_spacing_m)))
             pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
-        self._trail = _Trail(np.array(pts))
+        self._trail = Trail(np.array(pts))
         self._sigma_m = float(self._trail.project(m)[1][0])
         self._alpha = np.array([theta_b, theta_b, theta_a + theta_b])
         self._last_front = f
@@ -404,88 +272,3 @@ class ConfigurationEstimator:
         return ConfigurationEstimate(q=q, axle_speed_mps=speed, correction_m=correction,
                                      trail_points=len(self._trail.points))
 
-
-@dataclass(frozen=True)
-class OdometryState:
-    """Pose and twist of base_link in the odom frame, with covariances (REP-103)."""
-
-    x_m: float
-    y_m: float
-    z_m: float
-    yaw_rad: float
-    twist: np.ndarray               # [ẋ along the tangent, ẏ, θ̇] (m/s, m/s, rad/s)
-    velocity_xyz: np.ndarray        # linear velocity in base_link's yaw frame [m/s]
-    pose_covariance: np.ndarray     # 6 × 6 (x, y, z, roll, pitch, yaw)
-    twist_covariance: np.ndarray    # 6 × 6
-
-
-class ConfigurationOdometry:
-    """Integrate the body twist Ẋ = J(q)·ω (eq. 13) into a pose.
-
-    The twist's ẋ is the middle axle's speed along its ground tangent, so the horizontal
-    advance is ẋ·cos α_middle and the climb ẋ·sin α_middle. The twist covariance comes from
-    the least-squares residual of the redundant wheels (σ² = |K·Ẋ − ω|² / (n − 3),
-    Cov = σ²·(KᵀK)⁻¹, floored by ``min_wheel_sigma``); the pose covariance accumulates it.
-
-    :param model: PROPOSED uses the estimated q; FIXED gives the flat odometry to compare.
-    """
-
-    def __init__(self, vehicle: VehicleDescription, model: ReferenceModel =
-                 ReferenceModel.PROPOSED, min_wheel_sigma_radps: float = 0.05):
-        self.kinematics = Kinematics(vehicle)
-        self.model = model
-        self.min_wheel_sigma = float(min_wheel_sigma_radps)
-        self.reset()
-
-    def reset(self) -> None:
-        """Return to the origin with zero uncertainty."""
-        self._pose = np.zeros(4)                    # x, y, z, yaw
-        self._pose_cov = np.zeros((6, 6))
-        self._t = None
-
-    def update(self, t_s: float, wheel_velocities: Sequence[float],
-               q: BodyConfiguration) -> OdometryState:
-        """Integrate up to ``t_s`` with the wheel velocities [rad/s] measured at ``t_s``."""
-        omega = np.asarray(wheel_velocities, dtype=float)
-        result = self.kinematics.inverse_for(q, self.model)
-        k = result.matrix
-        twist = np.linalg.lstsq(k, omega, rcond=None)[0]
-        if not np.all(np.isfinite(twist)):
-            raise ChugoError('odometry: non-finite twist')
-        n = k.shape[0]
-        residual = k @ twist - omega
-        sigma2 = max(float(residual @ residual) / max(n - 3, 1), self.min_wheel_sigma ** 2)
-        cov3 = sigma2 * np.linalg.pinv(k.T @ k)
-        alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
-        yaw = self._pose[3]
-        v_fwd, v_lat, yaw_rate = twist
-        vx = v_fwd * math.cos(alpha)
-        vz = v_fwd * math.sin(alpha)
-        dt = 0.0 if self._t is None else min(max(t_s - self._t, 0.0), 0.2)
-        self._t = t_s if self._t is None else max(self._t, t_s)
-        if dt > 0.0:
-            mid_yaw = yaw + 0.5 * yaw_rate * dt
-            c, s = math.cos(mid_yaw), math.sin(mid_yaw)
-            self._pose += np.array([(vx * c - v_lat * s) * dt, (vx * s + v_lat * c) * dt,
-                                    vz * dt, yaw_rate * dt])
-            # Planar Jacobian of the pose step w.r.t. the twist.
-            g = np.zeros((6, 3))
-            g[0, 0], g[0, 1] = math.cos(alpha) * c * dt, -s * dt
-            g[1, 0], g[1, 1] = math.cos(alpha) * s * dt, c * dt
-            g[2, 0] = math.sin(alpha) * dt
-            g[5, 2] = dt
-            self._pose_cov = self._pose_cov + g @ cov3 @ g.T
-        twist_cov = np.zeros((6, 6))
-        idx = [0, 1, 5]
-        twist_cov[np.ix_(idx, idx)] = cov3
-        # Unobserved axes: large, so consumers do not trust them.
-        for i in (2, 3, 4):
-            twist_cov[i, i] = 1e3
-        pose_cov = self._pose_cov.copy()
-        for i in (3, 4):
-            pose_cov[i, i] = 1e3
-        return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
-                             z_m=float(self._pose[2]),
-                             yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),
-                             twist=twist, velocity_xyz=np.array([vx, v_lat, vz]),
-                             pose_covariance=pose_cov, twist_covariance=twist_cov)

@@ -16,9 +16,10 @@ import numpy as np
 from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.commands import command_in_effect, limit_twist
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.estimator import ConfigurationEstimator
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.loads import LoadModel
+from chugo_vehicle.core.odometry import ConfigurationOdometry
 from chugo_vehicle.core.params import CHANNELS
 from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.sensors import AngleFilter

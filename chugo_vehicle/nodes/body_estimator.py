@@ -2,7 +2,7 @@
 
 Subscribes ``passive_joint_states``, ``body_tilt`` and ``wheel_states``; when the three latest
 samples agree in stamp (within ``sync_tolerance_s``) it runs the ROS-free
-:class:`ConfigurationEstimator` and :class:`ConfigurationOdometry` and publishes
+:class:`ConfigurationEstimator` and :class:`ConfigurationOdometry` (core/) and publishes
 ``body_configuration`` (θa, θb, α_rear, α_middle, α_front) and ``odom``, both stamped with
 the wheel sample's stamp. θb = −pitch (REP-103) of ``body_tilt``; θa = ``joint_1``.
 """
@@ -18,8 +18,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.estimator import ConfigurationEstimator
 from chugo_vehicle.core.kinematics import BodyConfiguration
+from chugo_vehicle.core.odometry import ConfigurationOdometry
 from chugo_vehicle.core.params import estimator_settings, estimator_specs
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict

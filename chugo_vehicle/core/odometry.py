@@ -1,0 +1,102 @@
+"""Configuration-aware wheel odometry: the body twist Ẋ = J(q)·ω (eq. 13) integrated into a pose.
+
+Used by the ``body_estimator`` node (topic ``odom``) with the estimated q of
+``core/estimator.py``; ``docs/estimator.md`` ("Odometry") describes it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.vehicle import VehicleDescription
+
+
+@dataclass(frozen=True)
+class OdometryState:
+    """Pose and twist of base_link in the odom frame, with covariances (REP-103)."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    twist: np.ndarray               # [ẋ along the tangent, ẏ, θ̇] (m/s, m/s, rad/s)
+    velocity_xyz: np.ndarray        # linear velocity in base_link's yaw frame [m/s]
+    pose_covariance: np.ndarray     # 6 × 6 (x, y, z, roll, pitch, yaw)
+    twist_covariance: np.ndarray    # 6 × 6
+
+
+class ConfigurationOdometry:
+    """Integrate the body twist Ẋ = J(q)·ω (eq. 13) into a pose.
+
+    The twist's ẋ is the middle axle's speed along its ground tangent, so the horizontal
+    advance is ẋ·cos α_middle and the climb ẋ·sin α_middle. The twist covariance comes from
+    the least-squares residual of the redundant wheels (σ² = |K·Ẋ − ω|² / (n − 3),
+    Cov = σ²·(KᵀK)⁻¹, floored by ``min_wheel_sigma``); the pose covariance accumulates it.
+
+    :param model: PROPOSED uses the estimated q; FIXED gives the flat odometry to compare.
+    """
+
+    def __init__(self, vehicle: VehicleDescription, model: ReferenceModel =
+                 ReferenceModel.PROPOSED, min_wheel_sigma_radps: float = 0.05):
+        self.kinematics = Kinematics(vehicle)
+        self.model = model
+        self.min_wheel_sigma = float(min_wheel_sigma_radps)
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to the origin with zero uncertainty."""
+        self._pose = np.zeros(4)                    # x, y, z, yaw
+        self._pose_cov = np.zeros((6, 6))
+        self._t = None
+
+    def update(self, t_s: float, wheel_velocities: Sequence[float],
+               q: BodyConfiguration) -> OdometryState:
+        """Integrate up to ``t_s`` with the wheel velocities [rad/s] measured at ``t_s``."""
+        omega = np.asarray(wheel_velocities, dtype=float)
+        result = self.kinematics.inverse_for(q, self.model)
+        k = result.matrix
+        twist = np.linalg.lstsq(k, omega, rcond=None)[0]
+        if not np.all(np.isfinite(twist)):
+            raise ChugoError('odometry: non-finite twist')
+        n = k.shape[0]
+        residual = k @ twist - omega
+        sigma2 = max(float(residual @ residual) / max(n - 3, 1), self.min_wheel_sigma ** 2)
+        cov3 = sigma2 * np.linalg.pinv(k.T @ k)
+        alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
+        yaw = self._pose[3]
+        v_fwd, v_lat, yaw_rate = twist
+        vx = v_fwd * math.cos(alpha)
+        vz = v_fwd * math.sin(alpha)
+        dt = 0.0 if self._t is None else min(max(t_s - self._t, 0.0), 0.2)
+        self._t = t_s if self._t is None else max(self._t, t_s)
+        if dt > 0.0:
+            mid_yaw = yaw + 0.5 * yaw_rate * dt
+            c, s = math.cos(mid_yaw), math.sin(mid_yaw)
+            self._pose += np.array([(vx * c - v_lat * s) * dt, (vx * s + v_lat * c) * dt,
+                                    vz * dt, yaw_rate * dt])
+            # Planar Jacobian of the pose step w.r.t. the twist.
+            g = np.zeros((6, 3))
+            g[0, 0], g[0, 1] = math.cos(alpha) * c * dt, -s * dt
+            g[1, 0], g[1, 1] = math.cos(alpha) * s * dt, c * dt
+            g[2, 0] = math.sin(alpha) * dt
+            g[5, 2] = dt
+            self._pose_cov = self._pose_cov + g @ cov3 @ g.T
+        twist_cov = np.zeros((6, 6))
+        idx = [0, 1, 5]
+        twist_cov[np.ix_(idx, idx)] = cov3
+        # Unobserved axes: large, so consumers do not trust them.
+        for i in (2, 3, 4):
+            twist_cov[i, i] = 1e3
+        pose_cov = self._pose_cov.copy()
+        for i in (3, 4):
+            pose_cov[i, i] = 1e3
+        return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
+                             z_m=float(self._pose[2]),
+                             yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),
+                             twist=twist, velocity_xyz=np.array([vx, v_lat, vz]),
+                             pose_covariance=pose_cov, twist_covariance=twist_cov)
