@@ -114,12 +114,21 @@ class ConfigurationEstimator:
         self._joint = joint - middle
         self._front_from_joint = front - joint
         self.rear_length_m = float(np.hypot(*self._rear))
+        # The same vectors as float pairs (the update works on floats, not 2-element arrays).
+        self._rear_xz = tuple(float(v) for v in self._rear)
+        self._joint_xz = tuple(float(v) for v in self._joint)
+        self._front_from_joint_xz = tuple(float(v) for v in self._front_from_joint)
         r = vehicle.wheel_radius_m
         self._speed_rows = {}
         for g in GROUPS:
             rows = [(i, w.sign * w.drive[0] * r) for i, w in enumerate(vehicle.wheels)
                     if w.group == g and w.drives_x]
             self._speed_rows[g] = rows
+        self._speed_lists = [[(i, float(k)) for i, k in self._speed_rows[g]] for g in GROUPS]
+        self._n_wheels = len(vehicle.wheels)
+        s = self.settings
+        # np.linspace(-w, w, n), computed once: the candidates' offsets from the odometry.
+        self._offsets = np.linspace(-s.search_window_m, s.search_window_m, s.search_steps)
         self.reset()
 
     def reset(self) -> None:
@@ -127,14 +136,18 @@ class ConfigurationEstimator:
         self._trail = None
         self._sigma_m = 0.0
         self._t = None
-        self._alpha = np.zeros(3)
+        self._alpha = [0.0, 0.0, 0.0]
         self._last_front = None
         self._raw = None
 
     # ------------------------------------------------------------------ geometry
-    def _rotate(self, vec, phi):
+    @staticmethod
+    def _rotate_xz(vec, phi) -> tuple[float, float]:
         c, s = math.cos(phi), math.sin(phi)
-        return np.array([vec[0] * c - vec[1] * s, vec[0] * s + vec[1] * c])
+        return vec[0] * c - vec[1] * s, vec[0] * s + vec[1] * c
+
+    def _rotate(self, vec, phi):
+        return np.array(self._rotate_xz(vec, phi))
 
     def _rear_offset(self, theta_b):
         return self._rotate(self._rear, theta_b)
@@ -143,10 +156,24 @@ class ConfigurationEstimator:
         return self._rotate(self._joint, theta_b) + \
             self._rotate(self._front_from_joint, theta_a + theta_b)
 
-    def group_speeds(self, wheel_velocities: np.ndarray) -> np.ndarray:
+    def _front_offset_xz(self, theta_a, theta_b) -> tuple[float, float]:
+        jx, jz = self._rotate_xz(self._joint_xz, theta_b)
+        fx, fz = self._rotate_xz(self._front_from_joint_xz, theta_a + theta_b)
+        return jx + fx, jz + fz
+
+    def group_speeds(self, wheel_velocities) -> np.ndarray:
         """Return each group's axle speed along its drive direction [m/s] (x-drive wheels)."""
-        return np.array([np.mean([k * wheel_velocities[i] for i, k in self._speed_rows[g]])
-                         for g in GROUPS])
+        return np.array(self._group_speeds(wheel_velocities))
+
+    def _group_speeds(self, omega) -> list[float]:
+        # The mean as np.mean takes it for fewer than 8 values: a running sum, then / n.
+        speeds = []
+        for rows in self._speed_lists:
+            total = 0.0
+            for i, k in rows:
+                total += k * omega[i]
+            speeds.append(total / len(rows))
+        return speeds
 
     def _start(self, theta_a, theta_b):
         s = self.settings
@@ -160,7 +187,7 @@ class ConfigurationEstimator:
             pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
         self._trail = Trail(np.array(pts))
         self._sigma_m = float(self._trail.project(m)[1][0])
-        self._alpha = np.array([theta_b, theta_b, theta_a + theta_b])
+        self._alpha = [theta_b, theta_b, theta_a + theta_b]
         self._last_front = f
 
     # ------------------------------------------------------------------ update
@@ -175,10 +202,11 @@ class ConfigurationEstimator:
         :raises ChugoError: on non-finite input or a wrong number of wheels.
         """
         omega = np.asarray(wheel_velocities, dtype=float)
-        if omega.shape != (len(self.vehicle.wheels),):
-            raise ChugoError(f'estimator: expected {len(self.vehicle.wheels)} wheel '
+        if omega.shape != (self._n_wheels,):
+            raise ChugoError(f'estimator: expected {self._n_wheels} wheel '
                              f'velocities, got {omega.shape}')
-        if not (np.all(np.isfinite(omega)) and math.isfinite(theta_a)
+        omega = omega.tolist()
+        if not (all(math.isfinite(w) for w in omega) and math.isfinite(theta_a)
                 and math.isfinite(theta_b) and math.isfinite(t_s)):
             raise ChugoError('estimator: non-finite input')
         s = self.settings
@@ -201,7 +229,7 @@ class ConfigurationEstimator:
         dt = min(dt, 0.2)      # a long gap is not a licence to extrapolate far
         trail = self._trail
         # 2. Odometry: median of the middle-axle speeds the groups imply, s_M = s_g / k_g.
-        speeds = self.group_speeds(omega)
+        speeds = self._group_speeds(omega)
         q_prev = BodyConfiguration(theta_a, theta_b, *self._alpha)
         ratios = self.kinematics.group_ratios(q_prev)
         implied = [speeds[i] / ratios[g] if abs(ratios[g]) > 1e-6 else speeds[1]
@@ -215,12 +243,13 @@ class ConfigurationEstimator:
             speed = float(sorted(implied)[1])      # the median of three
         sigma = min(max(self._sigma_m + speed * dt, 0.0), trail.length)
         # 3. Rear-link check: R = M + rear offset must lie on the trail behind M.
-        rear_offset = self._rear_offset(theta_b)
-        cand = sigma + np.linspace(-s.search_window_m, s.search_window_m, s.search_steps)
-        cand = np.clip(cand, 0.0, trail.length)
+        rear_x, rear_z = self._rotate_xz(self._rear_xz, theta_b)
+        cand = np.minimum(np.maximum(sigma + self._offsets, 0.0), trail.length)
         # The candidates and M's own odometric position (last row) in one projection.
-        dist, _ = trail.project(trail.at(np.append(cand, sigma)) + rear_offset,
-                                sigma_max=sigma)
+        check = trail.at(np.append(cand, sigma))
+        check[:, 0] += rear_x
+        check[:, 1] += rear_z
+        dist, _ = trail.project(check, sigma_max=sigma)
         here = float(dist[-1])
         dist = dist[:-1]
         cost = (dist / s.geometry_sigma_m) ** 2 + ((cand - sigma) / s.odometry_sigma_m) ** 2
@@ -234,15 +263,16 @@ class ConfigurationEstimator:
         best = min(max(best, low - s.trail_spacing_m), high + s.trail_spacing_m)
         correction = best - sigma
         self._sigma_m = best
-        middle = trail.at(best)
+        mx, mz = trail.at_xz(best)
         # 1. Record the front axle's path.
-        front = middle + self._front_offset(theta_a, theta_b)
-        last = trail.points[-1]
-        step = front - last
-        step_len = float(np.hypot(*step))
+        off_x, off_z = self._front_offset_xz(theta_a, theta_b)
+        front = (mx + off_x, mz + off_z)
+        last_x, last_z = trail.last()
+        step_x, step_z = front[0] - last_x, front[1] - last_z
+        step_len = float(np.hypot(step_x, step_z))
         if step_len >= s.trail_spacing_m:
             heading = trail.tangent(trail.length, s.trail_spacing_m)
-            along = step[0] * math.cos(heading) + step[1] * math.sin(heading)
+            along = step_x * math.cos(heading) + step_z * math.sin(heading)
             if along > -0.7 * step_len:      # forward or climbing, not retreating
                 trail.append(front)
         # 4. α per group from the trail's tangents.
@@ -251,17 +281,18 @@ class ConfigurationEstimator:
         # along the trail ahead of it, not along the floor it is leaving.
         lead = half * s.lead_fraction * (1.0 if speed >= 0.0 else -1.0)
         alpha_middle = trail.tangent(best + lead, half)
-        _, sigma_rear = trail.project(middle + rear_offset, sigma_max=best)
+        _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
         alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
-        dist_front, sigma_front = trail.project(front)
+        _, sigma_front = trail.project(np.array([front]))
         if trail.length - float(sigma_front[0]) < s.front_chord_m:
             # Leading: the direction the front axle's trail has been growing in.
             end = trail.length
             alpha_front = trail.tangent(end - s.front_chord_m / 2.0, s.front_chord_m / 2.0)
         else:
             alpha_front = trail.tangent(float(sigma_front[0]), half)
-        self._alpha = np.clip([alpha_rear, alpha_middle, alpha_front],
-                              -s.max_alpha_rad, s.max_alpha_rad)
+        bound = s.max_alpha_rad
+        self._alpha = [min(max(a, -bound), bound)
+                       for a in (alpha_rear, alpha_middle, alpha_front)]
         # Keep the trail short: history behind the rear axle only.
         shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
         self._sigma_m -= shift
@@ -270,5 +301,5 @@ class ConfigurationEstimator:
     def _estimate(self, theta_a, theta_b, speed, correction) -> ConfigurationEstimate:
         q = BodyConfiguration(theta_a, theta_b, *(float(a) for a in self._alpha))
         return ConfigurationEstimate(q=q, axle_speed_mps=speed, correction_m=correction,
-                                     trail_points=len(self._trail.points))
+                                     trail_points=len(self._trail))
 

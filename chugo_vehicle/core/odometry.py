@@ -15,6 +15,15 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.vehicle import VehicleDescription
 
+#: Pose axes (x, y, z, roll, pitch, yaw) a planar step moves: x, y, z, yaw.
+_POSE_AXES = (0, 1, 2, 5)
+#: Twist axes the wheels observe (vx, vy, yaw rate); the others carry 1e3.
+_TWIST_AXES = (0, 1, 5)
+_UNOBSERVED_TWIST = (0.0, 0.0, 1e3, 1e3, 1e3, 0.0)
+_POSE_BLOCK = np.ix_(_POSE_AXES, _POSE_AXES)
+_TWIST_BLOCK = np.ix_(_TWIST_AXES, _TWIST_AXES)
+_EYE3 = np.eye(3)
+
 
 @dataclass(frozen=True)
 class OdometryState:
@@ -60,41 +69,47 @@ class ConfigurationOdometry:
         omega = np.asarray(wheel_velocities, dtype=float)
         result = self.kinematics.inverse_for(q, self.model)
         k = result.matrix
-        twist = np.linalg.lstsq(k, omega, rcond=None)[0]
+        # Least squares through the normal equations, (KᵀK)⁻¹ shared with the covariance:
+        # K has full column rank away from a singular configuration, where pinv takes over.
+        ktk = k.T @ k
+        try:
+            ktk_inv = np.linalg.inv(ktk)
+            exact = np.abs(ktk_inv @ ktk - _EYE3).max() < 1e-9
+        except np.linalg.LinAlgError:
+            exact = False
+        if not exact:
+            ktk_inv = np.linalg.pinv(ktk)
+        twist = ktk_inv @ (k.T @ omega)
         if not np.all(np.isfinite(twist)):
             raise ChugoError('odometry: non-finite twist')
         n = k.shape[0]
         residual = k @ twist - omega
         sigma2 = max(float(residual @ residual) / max(n - 3, 1), self.min_wheel_sigma ** 2)
-        cov3 = sigma2 * np.linalg.pinv(k.T @ k)
+        cov3 = sigma2 * ktk_inv
         alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
         yaw = self._pose[3]
-        v_fwd, v_lat, yaw_rate = twist
-        vx = v_fwd * math.cos(alpha)
-        vz = v_fwd * math.sin(alpha)
+        v_fwd, v_lat, yaw_rate = (float(v) for v in twist)
+        cos_a, sin_a = math.cos(alpha), math.sin(alpha)
+        vx = v_fwd * cos_a
+        vz = v_fwd * sin_a
         dt = 0.0 if self._t is None else min(max(t_s - self._t, 0.0), 0.2)
         self._t = t_s if self._t is None else max(self._t, t_s)
         if dt > 0.0:
             mid_yaw = yaw + 0.5 * yaw_rate * dt
             c, s = math.cos(mid_yaw), math.sin(mid_yaw)
-            self._pose += np.array([(vx * c - v_lat * s) * dt, (vx * s + v_lat * c) * dt,
-                                    vz * dt, yaw_rate * dt])
-            # Planar Jacobian of the pose step w.r.t. the twist.
-            g = np.zeros((6, 3))
-            g[0, 0], g[0, 1] = math.cos(alpha) * c * dt, -s * dt
-            g[1, 0], g[1, 1] = math.cos(alpha) * s * dt, c * dt
-            g[2, 0] = math.sin(alpha) * dt
-            g[5, 2] = dt
-            self._pose_cov = self._pose_cov + g @ cov3 @ g.T
-        twist_cov = np.zeros((6, 6))
-        idx = [0, 1, 5]
-        twist_cov[np.ix_(idx, idx)] = cov3
-        # Unobserved axes: large, so consumers do not trust them.
-        for i in (2, 3, 4):
-            twist_cov[i, i] = 1e3
+            pose = self._pose
+            pose[0] += (vx * c - v_lat * s) * dt
+            pose[1] += (vx * s + v_lat * c) * dt
+            pose[2] += vz * dt
+            pose[3] += yaw_rate * dt
+            # Planar Jacobian of the pose step w.r.t. the twist: rows x, y, z, yaw of G.
+            g = np.array([[cos_a * c * dt, -s * dt, 0.0], [cos_a * s * dt, c * dt, 0.0],
+                          [sin_a * dt, 0.0, 0.0], [0.0, 0.0, dt]])
+            self._pose_cov[_POSE_BLOCK] += g @ cov3 @ g.T
+        twist_cov = np.diag(_UNOBSERVED_TWIST)
+        twist_cov[_TWIST_BLOCK] = cov3
         pose_cov = self._pose_cov.copy()
-        for i in (3, 4):
-            pose_cov[i, i] = 1e3
+        pose_cov[3, 3] = pose_cov[4, 4] = 1e3
         return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
                              z_m=float(self._pose[2]),
                              yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),

@@ -20,6 +20,8 @@ PRUNE_MIN_POINTS = 8
 PRUNE_SEED_SEGMENTS = 6
 #: Rounding margin of the pruning bound [m].
 PRUNE_MARGIN_M = 1e-9
+#: Row indices for project()'s gather (allocated once).
+_ROWS = np.arange(64)
 
 class Trail:
     """A polyline of axle-centre positions with arc-length lookup.
@@ -30,35 +32,100 @@ class Trail:
     """
 
     def __init__(self, points: np.ndarray):
-        self.points = np.asarray(points, dtype=float)
-        self._update_arc()
-
-    def _update_arc(self):
-        pts = self.points
+        pts = np.asarray(points, dtype=float)
+        n = len(pts)
+        self._cap = max(2 * n, 64)
+        cap = self._cap
+        self._buf_px, self._buf_pz, self._buf_arc = np.empty(cap), np.empty(cap), np.empty(cap)
+        # Per segment k (points k, k + 1): direction, length, squared length, bounding box.
+        self._buf_seg = np.empty((9, cap))
+        self._lo, self._hi = 0, n
+        self._buf_px[:n] = pts[:, 0]
+        self._buf_pz[:n] = pts[:, 1]
         seg = np.diff(pts, axis=0)
-        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        self.arc = np.concatenate([[0.0], np.cumsum(self.seg_len)])
+        self._fill_segments(0, seg[:, 0], seg[:, 1])
+        self._rebase()
+
+    def _fill_segments(self, k: int, dx, dz):
+        """Write the segment arrays from index ``k`` on, for the directions ``dx``, ``dz``."""
+        m = k + len(dx)
+        px, pz, b = self._buf_px, self._buf_pz, self._buf_seg
+        b[0, k:m] = dx
+        b[1, k:m] = dz
+        b[2, k:m] = np.hypot(dx, dz)
+        length2 = np.maximum(b[0, k:m] * b[0, k:m] + b[1, k:m] * b[1, k:m], 1e-18)
+        b[3, k:m] = length2
+        b[4, k:m] = np.sqrt(length2)
+        b[5, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
+        b[6, k:m] = np.maximum(px[k:m], px[k + 1:m + 1])
+        b[7, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
+        b[8, k:m] = np.maximum(pz[k:m], pz[k + 1:m + 1])
+
+    def _rebase(self):
+        """Recompute the arc length from the first point (zero there) and refresh the views."""
+        lo, hi = self._lo, self._hi
+        arc = self._buf_arc
+        arc[lo] = 0.0
+        np.cumsum(self._buf_seg[2, lo:hi - 1], out=arc[lo + 1:hi])
+        self._views()
+
+    def _views(self):
+        lo, hi = self._lo, self._hi
+        b = self._buf_seg
+        self.arc = self._buf_arc[lo:hi]
         self._length = float(self.arc[-1])
-        self._px = np.ascontiguousarray(pts[:, 0])
-        self._pz = np.ascontiguousarray(pts[:, 1])
+        self._px = self._buf_px[lo:hi]
+        self._pz = self._buf_pz[lo:hi]
         self._ax, self._az = self._px[:-1], self._pz[:-1]
-        self._dx = np.ascontiguousarray(seg[:, 0])
-        self._dz = np.ascontiguousarray(seg[:, 1])
-        self._length2 = np.maximum(self._dx * self._dx + self._dz * self._dz, 1e-18)
-        self._sqrt_length2 = np.sqrt(self._length2)
+        self._dx, self._dz, self.seg_len, self._length2, self._sqrt_length2 = \
+            b[0, lo:hi - 1], b[1, lo:hi - 1], b[2, lo:hi - 1], b[3, lo:hi - 1], b[4, lo:hi - 1]
         # Segment bounding boxes, for pruning in project().
-        self._bx0 = np.minimum(self._px[:-1], self._px[1:])
-        self._bx1 = np.maximum(self._px[:-1], self._px[1:])
-        self._bz0 = np.minimum(self._pz[:-1], self._pz[1:])
-        self._bz1 = np.maximum(self._pz[:-1], self._pz[1:])
+        self._bx0, self._bx1, self._bz0, self._bz1 = \
+            b[5, lo:hi - 1], b[6, lo:hi - 1], b[7, lo:hi - 1], b[8, lo:hi - 1]
+
+    @property
+    def points(self) -> np.ndarray:
+        """The trail's points, (n, 2), first to last (a copy)."""
+        return np.stack([self._px, self._pz], axis=-1)
+
+    def __len__(self) -> int:
+        return self._hi - self._lo
+
+    def last(self) -> tuple[float, float]:
+        """Return the last point (x, z)."""
+        return float(self._buf_px[self._hi - 1]), float(self._buf_pz[self._hi - 1])
 
     @property
     def length(self) -> float:
         return self._length
 
-    def append(self, point: np.ndarray):
-        self.points = np.vstack([self.points, point])
-        self._update_arc()
+    def append(self, point):
+        """Add a point at the end (the arc length of the others is unchanged)."""
+        if self._hi == self._cap:
+            self._compact()
+        hi = self._hi
+        px, pz = self._buf_px, self._buf_pz
+        px[hi], pz[hi] = point[0], point[1]
+        self._fill_segments(hi - 1, px[hi:hi + 1] - px[hi - 1:hi],
+                            pz[hi:hi + 1] - pz[hi - 1:hi])
+        self._buf_arc[hi] = self._buf_arc[hi - 1] + self._buf_seg[2, hi - 1]
+        self._hi = hi + 1
+        self._views()
+
+    def _compact(self):
+        """Move the live points to the start of the buffers (growing them if half full)."""
+        lo, hi = self._lo, self._hi
+        n = hi - lo
+        cap = self._cap if 2 * n <= self._cap else 2 * self._cap
+        for name in ('_buf_px', '_buf_pz', '_buf_arc'):
+            old = getattr(self, name)
+            new = np.empty(cap)
+            new[:n] = old[lo:hi]
+            setattr(self, name, new)
+        seg = np.empty((9, cap))
+        seg[:, :n - 1] = self._buf_seg[:, lo:hi - 1]
+        self._buf_seg = seg
+        self._cap, self._lo, self._hi = cap, 0, n
 
     def prune_before(self, sigma: float) -> float:
         """Drop points entirely before arc length ``sigma``; return the arc shift."""
@@ -66,22 +133,40 @@ class Trail:
         if keep <= 0:
             return 0.0
         shift = float(self.arc[keep])
-        self.points = self.points[keep:]
-        self._update_arc()
+        self._lo += keep
+        self._rebase()
         return shift
 
     def at(self, sigma):
         """Return the point(s) at arc length(s) ``sigma`` (clamped to the trail)."""
-        sigma = np.clip(sigma, 0.0, self._length)
+        sigma = np.minimum(np.maximum(sigma, 0.0), self._length)
         x = np.interp(sigma, self.arc, self._px)
         z = np.interp(sigma, self.arc, self._pz)
         return np.stack([x, z], axis=-1)
 
     def at_xz(self, sigma: float) -> tuple[float, float]:
-        """Return the point at one arc length as floats (as :meth:`at`)."""
+        """Return the point at one arc length as floats (as :meth:`at`, the same numbers).
+
+        np.interp's formula, ``slope·(s − arc[j]) + p[j]`` on the segment with
+        ``arc[j] ≤ s < arc[j + 1]``, on floats: one search instead of two interpolations.
+        """
         sigma = min(max(sigma, 0.0), self._length)
-        return (float(np.interp(sigma, self.arc, self._px)),
-                float(np.interp(sigma, self.arc, self._pz)))
+        arc = self.arc
+        j = int(arc.searchsorted(sigma, 'right')) - 1
+        if j >= len(arc) - 1:
+            return float(self._px[-1]), float(self._pz[-1])
+        lo = self._lo + j
+        px, pz, ab = self._buf_px, self._buf_pz, self._buf_arc
+        a0 = float(ab[lo])
+        span = float(ab[lo + 1]) - a0
+        x0, z0 = float(px[lo]), float(pz[lo])
+        u = sigma - a0
+        x = (float(px[lo + 1]) - x0) / span * u + x0
+        z = (float(pz[lo + 1]) - z0) / span * u + z0
+        if x != x or z != z:       # np.interp's fallback from the segment's far end
+            x = (float(px[lo + 1]) - x0) / span * (sigma - float(ab[lo + 1])) + float(px[lo + 1])
+            z = (float(pz[lo + 1]) - z0) / span * (sigma - float(ab[lo + 1])) + float(pz[lo + 1])
+        return x, z
 
     def tangent(self, sigma: float, half_chord: float) -> float:
         """Return the direction [rad] of the chord centred on ``sigma``."""
@@ -96,13 +181,13 @@ class Trail:
 
     def project(self, points: np.ndarray, sigma_max: float | None = None):
         """Return (distance, arc length) of the nearest trail point for each of ``points``."""
-        pts = np.atleast_2d(points)
+        pts = points if points.ndim == 2 else np.atleast_2d(points)
         ax, az, dx, dz = self._ax, self._az, self._dx, self._dz
         length2 = self._length2
         sqrt_length2 = self._sqrt_length2
         n = len(dx)
         if sigma_max is not None:
-            n = max(1, int(np.searchsorted(self.arc, sigma_max, side='right')))
+            n = max(1, int(self.arc.searchsorted(sigma_max, 'right')))
         qx, qz = pts[:, 0:1], pts[:, 1:2]
         index = None
         if n > PRUNE_MIN_SEGMENTS and len(pts) >= PRUNE_MIN_POINTS:
@@ -111,11 +196,12 @@ class Trail:
             length2 = length2[index]
         elif n < len(dx):
             ax, az, dx, dz, length2 = ax[:n], az[:n], dx[:n], dz[:n], length2[:n]
-        # Same operations, per component, as the (m, k, 2) form: identical numbers.
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0, 1.0)   # (m, k)
+        # Same operations, per component, as the (m, k, 2) form: identical numbers
+        # (minimum/maximum are np.clip's values for the finite numbers here, at less cost).
+        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0), 1.0)
         dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
         local = np.argmin(dist, axis=1)
-        rows = np.arange(pts.shape[0])
+        rows = _ROWS[:pts.shape[0]] if pts.shape[0] <= len(_ROWS) else np.arange(pts.shape[0])
         best = local if index is None else index[local]
         sigma = self.arc[best] + u[rows, local] * sqrt_length2[best]
         return dist[rows, local], sigma
@@ -135,7 +221,8 @@ class Trail:
         seed = np.argpartition(bound, PRUNE_SEED_SEGMENTS)[:PRUNE_SEED_SEGMENTS]
         qx, qz = pts[:, 0:1], pts[:, 1:2]
         ax, az, dx, dz = self._ax[seed], self._az[seed], self._dx[seed], self._dz[seed]
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed], 0.0, 1.0)
+        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed],
+                                  0.0), 1.0)
         worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
         return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
 

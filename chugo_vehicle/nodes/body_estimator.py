@@ -63,6 +63,8 @@ class BodyEstimator(Node):
         self._last_values = None           # (q values, trail correction) of the last update
         self._config_msg = JointState(name=list(BodyConfiguration.NAMES))
         self._config_msg.header.frame_id = 'base_link'
+        self._odom_msg = Odometry()
+        self._alpha_middle = 0.0
         # Recent samples per stream, oldest first: in lockstep the simulator may publish
         # wheel_states(t+1) before the bridge's joints(t) arrive, so match by stamp.
         self._joints = deque(maxlen=BUFFER)     # (t, theta_a, theta_a_rate)
@@ -227,7 +229,8 @@ class BodyEstimator(Node):
         self.diag.values['trail_correction_m'] = f'{correction:.4f}'
 
     def _odometry_msg(self, stamp, odom, theta_b, roll) -> Odometry:
-        msg = Odometry()
+        # One message, refilled per sample (publish serialises it before returning).
+        msg = self._odom_msg
         msg.header.stamp = stamp
         msg.header.frame_id = self.settings.odom_frame_id
         msg.child_frame_id = self.settings.base_frame_id
