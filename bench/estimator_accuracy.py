@@ -7,9 +7,13 @@ reports the RMS error of α per group against the simulator's contact angle
 step's truth (docs/estimator.md, "What the truth is at a face"): ``clipped`` compares
 min(|α|, alpha_max) — what the references use (reference_generator.alpha_max_rad) — and
 ``moving`` keeps only the samples where the group's axle moves (true axle speed above
-MOVING_MPS), i.e. where "the direction of the axle's motion" exists. ``before`` runs the
-estimator as it was (median odometry, no lag compensation, 15 mm front chord) through a
-controller.yaml override; ``after`` runs config/controller.yaml as it is.
+MOVING_MPS), i.e. where "the direction of the axle's motion" exists. Where the true α jumps
+(by more than JUMP_RAD between samples: the foot of the ramp, a step face) two more figures:
+the RMS outside ±JUMP_WINDOW_S of every jump, and the detection lag, the time from the jump
+to the estimate's crossing of the jump's midpoint (negative: early). ``before`` runs the
+estimator without the position averaging and the corner rule (``BEFORE``, EstimatorSettings
+replaced in the core engine's estimator stage — every other change since is bit-identical);
+``after`` runs the estimator and config/controller.yaml as they are.
 
     .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profiles P ...]
     # writes bench/results/estimator_accuracy.json
@@ -17,56 +21,100 @@ controller.yaml override; ``after`` runs config/controller.yaml as it is.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 from pathlib import Path
 import sys
-import tempfile
 
 import numpy as np
-import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.estimator import ConfigurationEstimator
 from chugo_vehicle.core.vehicle import GROUPS, load_vehicle
+from chugo_vehicle.eval import stages
 from chugo_vehicle.eval.episode import EpisodeSpec, run_episode
 from chugo_vehicle.eval.pipeline import read_controller_yaml
 from chugo_vehicle.paths import config_path
 
 GROUP_KEYS = ('alpha_rear', 'alpha_middle', 'alpha_front')
-#: body_estimator values that reproduce the estimator before this bench's change.
-BEFORE = {'speed_rule': 'median', 'input_lag_s': 0.0, 'front_chord_m': 0.015}
+#: EstimatorSettings that reproduce the estimator before this bench's change.
+BEFORE = {'front_average': 1, 'corner_rad': 0.0}
+#: A jump of the true α: this much between two samples [rad] ...
+JUMP_RAD = math.radians(20.0)
+#: ... and the window around it left out of the "outside jumps" RMS [s].
+JUMP_WINDOW_S = 0.1
 #: A group's axle moves when its true speed exceeds this [m/s] (the command is 0.25 m/s).
 MOVING_MPS = 0.05
 OUT = Path(__file__).resolve().parent / 'results' / 'estimator_accuracy.json'
 
 
-def _views(topics: dict, alpha_max: float) -> tuple[list, list]:
-    """Return the clipped and the moving-only α RMS [deg] per group of one run."""
+def _jumps(times, est, tru) -> tuple[list, list]:
+    """Return per group the RMS [deg] outside the jumps' windows and the detection lags [s]."""
+    outside, lags = [], []
+    for k in range(3):
+        jumps = np.flatnonzero(np.abs(np.diff(tru[:, k])) > JUMP_RAD) + 1
+        keep = np.ones(len(times), bool)
+        group_lags = []
+        for j in jumps:
+            keep &= np.abs(times - times[j]) > JUMP_WINDOW_S
+            before, after = tru[j - 1, k], tru[j, k]
+            middle = 0.5 * (before + after)
+            sign = 1.0 if after > before else -1.0
+            near = np.flatnonzero((np.abs(times - times[j]) <= 1.0)
+                                  & (sign * (est[:, k] - middle) >= 0.0))
+            if len(near):
+                # The first sample on the new side of the midpoint within ±1 s of the jump.
+                group_lags.append(float(times[near[0]] - times[j]))
+            else:
+                group_lags.append(float('nan'))
+        err = np.degrees(est[keep, k] - tru[keep, k])
+        outside.append(float(np.sqrt(np.mean(err ** 2))) if len(err) else float('nan'))
+        lags.append(group_lags)
+    return outside, lags
+
+
+def _views(topics: dict, alpha_max: float) -> tuple[list, list, list, list]:
+    """Return the clipped, moving-only and outside-jumps α RMS [deg] and the jump lags [s]."""
     vehicle = load_vehicle(config_path('vehicle.yaml'))
     truth = {ns: np.asarray(m.position) for ns, m in topics['sim/body_configuration']}
     axle = {ns: np.abs(np.asarray(m.velocity)) for ns, m in topics['sim/wheel_ground_truth']}
     index = [[i for i, w in enumerate(vehicle.wheels) if w.group == g] for g in GROUPS]
-    est, tru, moving = [], [], []
+    est, tru, moving, times = [], [], [], []
     for ns, msg in topics['body_configuration']:
         if ns in truth and ns in axle:
             est.append(np.asarray(msg.position)[2:])
             tru.append(truth[ns][2:])
             moving.append([axle[ns][i].mean() > MOVING_MPS for i in index])
+            times.append(ns * 1e-9)
     est, tru, moving = np.array(est), np.array(tru), np.array(moving)
+    outside, lags = _jumps(np.array(times), est, tru)
     clip = np.degrees(np.clip(est, -alpha_max, alpha_max) - np.clip(tru, -alpha_max, alpha_max))
     err = np.degrees(est - tru)
     clipped = np.sqrt(np.mean(clip ** 2, axis=0)).tolist()
     moved = [float(np.sqrt(np.mean(err[moving[:, k], k] ** 2))) if moving[:, k].any()
              else float('nan') for k in range(3)]
-    return clipped, moved
+    return clipped, moved, outside, lags
 
 
-def measure(variant: str, scenario: str, profile: str, seeds: int, yaml_path,
+def _estimator_stage_settings(changes: dict):
+    """Return a ConfigurationEstimator factory that applies ``changes`` to its settings."""
+    def make(vehicle, settings):
+        return ConfigurationEstimator(vehicle, dataclasses.replace(settings, **changes))
+    return make
+
+
+def measure(variant: str, scenario: str, profile: str, seeds: int, changes: dict,
             alpha_max: float) -> dict:
     """Return mean / per-seed α RMS [deg] per group and the outcomes of one variant."""
-    rows, clipped, moving, outcomes = [], [], [], []
+    rows, clipped, moving, outside, lags, outcomes = [], [], [], [], [], []
     for seed in range(seeds):
-        result = run_episode(EpisodeSpec(scenario, 'proposed', profile, seed), engine='core',
-                             controller_yaml=yaml_path, keep_topics=True)
+        stages.ConfigurationEstimator = _estimator_stage_settings(changes)
+        try:
+            result = run_episode(EpisodeSpec(scenario, 'proposed', profile, seed),
+                                 engine='core', keep_topics=True)
+        finally:
+            stages.ConfigurationEstimator = ConfigurationEstimator
         error = result.extra.get('configuration_error')
         if not error:
             raise ChugoError(f'{scenario} seed {seed}: no configuration error '
@@ -75,13 +123,22 @@ def measure(variant: str, scenario: str, profile: str, seeds: int, yaml_path,
         views = _views(result.extra['topics'], alpha_max)
         clipped.append(views[0])
         moving.append(views[1])
+        outside.append(views[2])
+        lags.append(views[3])
         outcomes.append(result.outcome)
 
     def mean(values):
-        return dict(zip(GROUP_KEYS, np.round(np.mean(values, axis=0), 2).tolist()))
+        return dict(zip(GROUP_KEYS, np.round(np.nanmean(values, axis=0), 2).tolist()))
+    lag_groups = [[x for run in lags for x in run[k]] for k in range(3)]
     return {'variant': variant, 'scenario': scenario, 'profile': profile,
             'rms_deg_mean': mean(rows), 'clipped_rms_deg_mean': mean(clipped),
             'moving_rms_deg_mean': mean(moving),
+            'outside_jumps_rms_deg_mean': mean(outside),
+            'jump_lag_s_mean': dict(zip(GROUP_KEYS, [
+                round(float(np.nanmean(g)), 3) if np.isfinite(g).any() else None
+                for g in map(np.array, lag_groups)])),
+            'jumps_undetected': dict(zip(GROUP_KEYS, [
+                int(np.sum(~np.isfinite(np.array(g, dtype=float)))) for g in lag_groups])),
             'rms_deg_per_seed': np.round(rows, 2).tolist(), 'outcomes': outcomes}
 
 
@@ -92,35 +149,34 @@ def main(argv=None) -> int:
     parser.add_argument('--scenarios', nargs='+', default=['slope', 'step'])
     args = parser.parse_args(argv)
     document = read_controller_yaml()
-    old = dict(document)
-    old['body_estimator'] = {'ros__parameters': {
-        **document['body_estimator']['ros__parameters'], **BEFORE}}
     alpha_max = float(document['reference_generator']['ros__parameters']['alpha_max_rad'])
     results = []
-    with tempfile.TemporaryDirectory() as tmp:
-        before_yaml = Path(tmp) / 'controller_before.yaml'
-        before_yaml.write_text(yaml.safe_dump(old), encoding='utf-8')
-        cases = [(p, sc, v) for p in args.profiles for sc in args.scenarios
-                 for v in (('before', before_yaml), ('after', None))]
-        for profile, scenario, (variant, path) in cases:
-            try:
-                row = measure(variant, scenario, profile, args.seeds, path, alpha_max)
-            except ChugoError as exc:
-                print(f'estimator_accuracy: {exc}', file=sys.stderr)
-                return 1
-            results.append(row)
-            text = '   '.join(
-                name + ' ' + ' / '.join(f'{v:5.2f}' for v in row[key].values())
-                for name, key in (('contact', 'rms_deg_mean'),
-                                  ('clipped', 'clipped_rms_deg_mean'),
-                                  ('moving', 'moving_rms_deg_mean')))
-            print(f'{profile:10s} {scenario:5s} {variant:6s} α RMS r/m/f [deg]: {text}  '
-                  f'({row["outcomes"].count("success")}/{args.seeds} success)',
-                  flush=True)
+    cases = [(p, sc, v) for p in args.profiles for sc in args.scenarios
+             for v in (('before', BEFORE), ('after', {}))]
+    for profile, scenario, (variant, changes) in cases:
+        try:
+            row = measure(variant, scenario, profile, args.seeds, changes, alpha_max)
+        except ChugoError as exc:
+            print(f'estimator_accuracy: {exc}', file=sys.stderr)
+            return 1
+        results.append(row)
+        text = '   '.join(
+            name + ' ' + ' / '.join('  nan' if v is None else f'{v:5.2f}'
+                                    for v in row[key].values())
+            for name, key in (('contact', 'rms_deg_mean'),
+                              ('clipped', 'clipped_rms_deg_mean'),
+                              ('moving', 'moving_rms_deg_mean'),
+                              ('outside jumps', 'outside_jumps_rms_deg_mean'),
+                              ('jump lag [s]', 'jump_lag_s_mean')))
+        print(f'{profile:10s} {scenario:5s} {variant:6s} α RMS r/m/f [deg]: {text}  '
+              f'({row["outcomes"].count("success")}/{args.seeds} success)',
+              flush=True)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({'seeds': args.seeds, 'controller': 'proposed',
                                'engine': 'core', 'alpha_max_rad': alpha_max,
-                               'moving_mps': MOVING_MPS, 'results': results},
+                               'moving_mps': MOVING_MPS, 'jump_deg': math.degrees(JUMP_RAD),
+                               'jump_window_s': JUMP_WINDOW_S, 'before': BEFORE,
+                               'results': results},
                               indent=1) + '\n',
                    encoding='utf-8')
     print(f'wrote {OUT}')

@@ -165,3 +165,34 @@ def test_odometry_twist_matches_the_kinematics_on_flat_ground(prototype):
     np.testing.assert_allclose(state.twist, twist, atol=1e-12)
     assert state.yaw_rad == pytest.approx(0.3, abs=1e-9)     # 1 s at 0.3 rad/s
     assert state.twist_covariance[0, 0] > 0.0
+
+
+@pytest.mark.parametrize('kind', ['step', 'slope'])
+def test_corner_rule_removes_the_chord_error_at_upward_corners(prototype, kind):
+    # Exact scene: at the foot of the ramp / the step face the axle path has a corner, and
+    # a chord across it reads an angle in between; the corner rule picks the axle's side.
+    with_rule = _run(prototype, kind)[0]
+    without = _run(prototype, kind, corner_rad=0.0)[0]
+    sq_with, sq_without = (with_rule ** 2).sum(axis=0), (without ** 2).sum(axis=0)
+    # Squared error, measured (step / slope): middle −29 % / −64 %, front −26 % / −15 %,
+    # rear +7 % / +1 % (it meets each corner on a trail the averaging has rounded).
+    assert sq_with[1] < 0.8 * sq_without[1], (sq_with, sq_without)
+    assert sq_with[2] < 0.95 * sq_without[2], (sq_with, sq_without)
+    assert sq_with[0] < 1.15 * sq_without[0], (sq_with, sq_without)
+
+
+def test_front_averaging_thins_the_trail_noise(prototype):
+    # Sensor noise only (no slip): averaging three front-axle positions per trail point
+    # lowers the error on the slope's straight parts, over several noise draws.
+    def error(average):
+        runs = [_run(prototype, 'slope', noise=0.003, seed=s, front_average=average,
+                     corner_rad=0.0)[0] for s in range(4)]
+        return np.mean([np.sqrt((e ** 2).mean(axis=0)) for e in runs], axis=0)
+    assert error(3)[:2].mean() < error(1)[:2].mean(), (error(3), error(1))
+
+
+@pytest.mark.parametrize('settings', [{'front_average': 0}, {'front_average': 1.5},
+                                      {'corner_rad': -0.1}, {'corner_margin_m': math.nan}])
+def test_bad_corner_and_averaging_settings_raise(prototype, settings):
+    with pytest.raises(ChugoError):
+        ConfigurationEstimator(prototype, EstimatorSettings(**settings))

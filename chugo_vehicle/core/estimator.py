@@ -27,6 +27,7 @@ axle at the first sample.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 from typing import Sequence
@@ -62,6 +63,9 @@ class EstimatorSettings:
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
     speed_rule: str = 'slowest'         # middle-axle speed from the groups: median | slowest
     input_lag_s: float = 0.0            # lag of the angle inputs to undo (≤ the bridge's τ) [s]
+    front_average: int = 3              # front-axle positions averaged per trail point (1: off)
+    corner_rad: float = 0.3             # an upward turn this sharp is a corner (0: off)
+    corner_margin_m: float = 0.0        # an axle takes a corner's new side this far past it
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -81,6 +85,12 @@ class EstimatorSettings:
                              f'got {self.input_lag_s}')
         if self.search_steps < 1:
             raise ChugoError('estimator: search_steps must be >= 1')
+        if int(self.front_average) != self.front_average or self.front_average < 1:
+            raise ChugoError('estimator: front_average must be an integer >= 1')
+        for name in ('corner_rad', 'corner_margin_m'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ChugoError(f'estimator: {name} must be finite and >= 0, got {value}')
         return self
 
 
@@ -139,6 +149,7 @@ class ConfigurationEstimator:
         self._alpha = [0.0, 0.0, 0.0]
         self._last_front = None
         self._raw = None
+        self._fronts = deque(maxlen=int(self.settings.front_average))
 
     # ------------------------------------------------------------------ geometry
     @staticmethod
@@ -267,6 +278,14 @@ class ConfigurationEstimator:
         # 1. Record the front axle's path.
         off_x, off_z = self._front_offset_xz(theta_a, theta_b)
         front = (mx + off_x, mz + off_z)
+        if s.front_average > 1:
+            # Average the last positions: on a straight path the mean lies on the path too,
+            # so this thins the angle noise the trail records without bending it (corners
+            # are rounded over the averaged distance).
+            fronts = self._fronts
+            fronts.append(front)
+            n = len(fronts)
+            front = (sum(f[0] for f in fronts) / n, sum(f[1] for f in fronts) / n)
         last_x, last_z = trail.last()
         step_x, step_z = front[0] - last_x, front[1] - last_z
         step_len = float(np.hypot(step_x, step_z))
@@ -280,14 +299,25 @@ class ConfigurationEstimator:
         # Look ahead in the direction of travel: an axle pressed against a step face moves
         # along the trail ahead of it, not along the floor it is leaving.
         lead = half * s.lead_fraction * (1.0 if speed >= 0.0 else -1.0)
-        alpha_middle = trail.tangent(best + lead, half)
+        forward = speed >= 0.0
+        alpha_middle = self._corner_tangent(best, forward)
+        if alpha_middle is None:
+            alpha_middle = trail.tangent(best + lead, half)
         _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
-        alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
+        alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward)
+        if alpha_rear is None:
+            alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
         _, sigma_front = trail.project(np.array([front]))
         if trail.length - float(sigma_front[0]) < s.front_chord_m:
             # Leading: the direction the front axle's trail has been growing in.
             end = trail.length
-            alpha_front = trail.tangent(end - s.front_chord_m / 2.0, s.front_chord_m / 2.0)
+            chord = s.front_chord_m / 2.0
+            alpha_front = trail.tangent(end - chord, chord)
+            if s.corner_rad > 0.0 and forward:
+                # A corner in the last chord: the newer half is the direction now.
+                recent = trail.tangent(end - chord / 2.0, chord / 2.0)
+                if recent - trail.tangent(end - 1.5 * chord, chord / 2.0) > s.corner_rad:
+                    alpha_front = recent
         else:
             alpha_front = trail.tangent(float(sigma_front[0]), half)
         bound = s.max_alpha_rad
@@ -297,6 +327,38 @@ class ConfigurationEstimator:
         shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
         self._sigma_m -= shift
         return self._estimate(theta_a, theta_b, speed, correction)
+
+    def _corner_tangent(self, sigma: float, forward: bool) -> float | None:
+        """Return α at ``sigma`` if an upward corner of the trail is near it, else None.
+
+        Where the ground turns upward (the foot of a ramp or of a step face) the axle path
+        has a corner, not a bend: the wheel meets the new surface when its axle reaches
+        the corner, and α jumps there. (Where it turns downward, over an edge, the axle
+        rolls round the edge on an arc of the wheel radius and the centred chord is right.)
+        A chord across a corner reads an angle in between; so if the chords behind and
+        ahead of ``sigma`` turn upward by more than ``corner_rad``, the corner is placed
+        where the turn over half chords is largest, and α is the chord on the axle's side
+        of it, the new side from ``corner_margin_m`` past the corner on (the odometry runs
+        ahead of the axle while the wheels slip).
+        """
+        s = self.settings
+        if s.corner_rad <= 0.0 or not forward:
+            return None
+        trail = self._trail
+        c = 2.0 * s.tangent_half_chord_m
+        if trail.tangent(sigma + c / 2, c / 2) - trail.tangent(sigma - c / 2, c / 2) \
+                <= s.corner_rad:
+            return None
+        q = c / 4
+        best_turn, corner = -math.inf, sigma
+        for k in range(-8, 9):
+            at = sigma + k * c / 8
+            turn = trail.tangent(at + q, q) - trail.tangent(at - q, q)
+            if turn > best_turn:
+                best_turn, corner = turn, at
+        if sigma < corner + s.corner_margin_m:
+            return trail.tangent(corner - c / 2, c / 2)
+        return trail.tangent(corner + c / 2, c / 2)
 
     def _estimate(self, theta_a, theta_b, speed, correction) -> ConfigurationEstimate:
         q = BodyConfiguration(theta_a, theta_b, *(float(a) for a in self._alpha))
