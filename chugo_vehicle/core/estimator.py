@@ -66,6 +66,7 @@ class EstimatorSettings:
     front_average: int = 3              # front-axle positions averaged per trail point (1: off)
     corner_rad: float = 0.3             # an upward turn this sharp is a corner (0: off)
     corner_margin_m: float = 0.0        # an axle takes a corner's new side this far past it
+    front_live: bool = True             # the front chord ends at the axle, not the trail's end
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -312,12 +313,15 @@ class ConfigurationEstimator:
             # Leading: the direction the front axle's trail has been growing in.
             end = trail.length
             chord = s.front_chord_m / 2.0
-            alpha_front = trail.tangent(end - chord, chord)
-            if s.corner_rad > 0.0 and forward:
-                # A corner in the last chord: the newer half is the direction now.
+            if s.front_live:
+                alpha_front, recent, older = self._front_chords(trail, front, 2.0 * chord)
+            else:
+                alpha_front = trail.tangent(end - chord, chord)
                 recent = trail.tangent(end - chord / 2.0, chord / 2.0)
-                if recent - trail.tangent(end - 1.5 * chord, chord / 2.0) > s.corner_rad:
-                    alpha_front = recent
+                older = trail.tangent(end - 1.5 * chord, chord / 2.0)
+            if s.corner_rad > 0.0 and forward and recent - older > s.corner_rad:
+                # A corner in the last chord: the newer half is the direction now.
+                alpha_front = recent
         else:
             alpha_front = trail.tangent(float(sigma_front[0]), half)
         bound = s.max_alpha_rad
@@ -327,6 +331,21 @@ class ConfigurationEstimator:
         shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
         self._sigma_m -= shift
         return self._estimate(theta_a, theta_b, speed, correction)
+
+    @staticmethod
+    def _front_chords(trail, front, chord: float) -> tuple[float, float, float]:
+        """Return the directions of the chord ending at the front axle, its newer and older half.
+
+        The chord runs from the trail, ``chord`` behind the axle, to the axle's position now
+        (not to the last recorded trail point, which is up to a point spacing older).
+        """
+        fx, fz = front
+        lx, lz = trail.last()
+        reach = trail.length + math.hypot(fx - lx, fz - lz)
+        ax, az = trail.at_xz(reach - chord)
+        bx, bz = trail.at_xz(reach - chord / 2.0)
+        return (math.atan2(fz - az, fx - ax), math.atan2(fz - bz, fx - bx),
+                math.atan2(bz - az, bx - ax))
 
     def _corner_tangent(self, sigma: float, forward: bool) -> float | None:
         """Return α at ``sigma`` if an upward corner of the trail is near it, else None.
