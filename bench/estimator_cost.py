@@ -7,8 +7,10 @@ singularity check ``Kinematics.inverse`` and ``ConfigurationOdometry.update`` �
 CPU µs per update (``time.process_time``, the best of ``--repeats`` alternating rounds; the
 machine is shared, so CPU time and the minimum, not wall time). ``before`` is the estimator
 module of the git revision ``--before`` (read with ``git show``), ``after`` the working tree;
-both use the working tree's kinematics. The largest |Δq| between the two is reported, to show
-that the estimate is unchanged. ``--node`` also times the body_estimator node's three input
+both use the working tree's kinematics. ``after_old_settings`` is the working tree with the
+accuracy changes switched off (``OLD_SETTINGS``): the cost work alone, whose largest |Δq|
+against ``before`` shows that it left the estimate unchanged; ``after`` has today's defaults
+(position averaging, corner rule: a different estimate, and a little more work). ``--node`` also times the body_estimator node's three input
 callbacks per sample (publishers stubbed; needs rclpy).
 
     .venv/bin/python bench/estimator_cost.py [--before REV] [--repeats N] [--node]
@@ -17,6 +19,7 @@ callbacks per sample (publishers stubbed; needs rclpy).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 import platform
@@ -40,6 +43,8 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / 'bench' / 'results' / 'estimator_cost.json'
 #: main before the estimator's split and cost work.
 BEFORE_REV = 'e2a5467'
+#: EstimatorSettings that switch the accuracy changes after BEFORE_REV off.
+OLD_SETTINGS = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False}
 
 
 def record(scenario: str, seed: int = 0) -> list:
@@ -156,20 +161,27 @@ def main(argv=None) -> int:
         print(f'estimator_cost: cannot read revision {args.before}: {exc}', file=sys.stderr)
         return 1
     after = (estimator_module.ConfigurationEstimator, ConfigurationOdometry)
-    cpu = {'before': float('inf'), 'after': float('inf')}
+    old_settings = dataclasses.replace(settings, **OLD_SETTINGS)
+    variants = (('before', before, old_settings), ('after_old_settings', after, old_settings),
+                ('after', after, settings))
+    cpu = {name: float('inf') for name, _, _ in variants}
     outputs = {}
     for _ in range(args.repeats):
-        for name, (est_cls, odo_cls) in (('before', before), ('after', after)):
-            seconds, outputs[name] = replay(est_cls, odo_cls, vehicle, settings, runs)
+        for name, (est_cls, odo_cls), used in variants:
+            seconds, outputs[name] = replay(est_cls, odo_cls, vehicle, used, runs)
             cpu[name] = min(cpu[name], seconds)
-    diff = float(np.max(np.abs(np.array(outputs['before']) - np.array(outputs['after']))))
+    reference = np.array(outputs['before'])
+    diff = {name: float(np.max(np.abs(np.array(outputs[name]) - reference)))
+            for name in ('after_old_settings', 'after')}
     result = {'machine': f'{platform.machine()} {platform.processor() or platform.node()}',
               'before_rev': args.before, 'updates': updates, 'repeats': args.repeats,
               'us_per_update': {k: round(v / updates * 1e6, 1) for k, v in cpu.items()},
-              'max_abs_q_difference': diff}
+              'max_abs_q_difference_from_before': diff}
+    us = result['us_per_update']
     print(f'estimator + singularity check + odometry, CPU µs per update: before '
-          f'{result["us_per_update"]["before"]}, after {result["us_per_update"]["after"]} '
-          f'({updates} updates, best of {args.repeats}); max |Δq| {diff:.3g}')
+          f'{us["before"]}, after with the old settings {us["after_old_settings"]} '
+          f'(max |Δq| {diff["after_old_settings"]:.3g}), after {us["after"]} '
+          f'({updates} updates, best of {args.repeats})')
     if args.node:
         result['node_us_per_sample_after'] = round(node_cost(runs, args.repeats), 1)
         print(f'body_estimator callbacks, CPU µs per sample: '

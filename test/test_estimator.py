@@ -174,11 +174,12 @@ def test_corner_rule_removes_the_chord_error_at_upward_corners(prototype, kind):
     with_rule = _run(prototype, kind)[0]
     without = _run(prototype, kind, corner_rad=0.0)[0]
     sq_with, sq_without = (with_rule ** 2).sum(axis=0), (without ** 2).sum(axis=0)
-    # Squared error, measured (step / slope): middle −29 % / −64 %, front −26 % / −15 %,
-    # rear +7 % / +1 % (it meets each corner on a trail the averaging has rounded).
+    # Squared error, measured (step / slope): middle −29 % / −64 %, front −26 % / −17 %;
+    # the rear does not use the rule (corner_rear) and moves by +11 % / +9 % through the
+    # middle axle's odometry, whose group ratios use the other α's.
     assert sq_with[1] < 0.8 * sq_without[1], (sq_with, sq_without)
     assert sq_with[2] < 0.95 * sq_without[2], (sq_with, sq_without)
-    assert sq_with[0] < 1.15 * sq_without[0], (sq_with, sq_without)
+    assert sq_with[0] < 1.25 * sq_without[0], (sq_with, sq_without)
 
 
 def test_front_averaging_thins_the_trail_noise(prototype):

@@ -67,6 +67,7 @@ class EstimatorSettings:
     corner_rad: float = 0.3             # an upward turn this sharp is a corner (0: off)
     corner_margin_m: float = 0.0        # an axle takes a corner's new side this far past it
     front_live: bool = True             # the front chord ends at the axle, not the trail's end
+    corner_rear: bool = False           # the corner rule for the rear group too
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -305,7 +306,7 @@ class ConfigurationEstimator:
         if alpha_middle is None:
             alpha_middle = trail.tangent(best + lead, half)
         _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
-        alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward)
+        alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward and s.corner_rear)
         if alpha_rear is None:
             alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
         _, sigma_front = trail.project(np.array([front]))
