@@ -10,8 +10,9 @@ module of the git revision ``--before`` (read with ``git show``), ``after`` the 
 both use the working tree's kinematics. ``after_old_settings`` is the working tree with the
 accuracy changes switched off (``OLD_SETTINGS``): the cost work alone, whose largest |Δq|
 against ``before`` shows that it left the estimate unchanged; ``after`` has today's defaults
-(position averaging, corner rule: a different estimate, and a little more work). ``--node`` also times the body_estimator node's three input
-callbacks per sample (publishers stubbed; needs rclpy).
+(position averaging, corner rule: a different estimate, and a little more work).
+``--node`` also times the body_estimator node's three input callbacks per sample
+(publishers stubbed; needs rclpy).
 
     .venv/bin/python bench/estimator_cost.py [--before REV] [--repeats N] [--node]
     # writes bench/results/estimator_cost.json
@@ -149,9 +150,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     vehicle = load_vehicle(config_path('vehicle.yaml'))
     document = read_controller_yaml()
-    values = {spec.name: document['body_estimator']['ros__parameters'].get(spec.name,
-                                                                            spec.default)
-              for spec in estimator_specs()}
+    params = document['body_estimator']['ros__parameters']
+    values = {spec.name: params.get(spec.name, spec.default) for spec in estimator_specs()}
     settings = estimator_settings(values).estimator
     runs = [record('slope'), record('step')]
     updates = sum(len(r) for r in runs)

@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chugo_vehicle.core.trail import Trail
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.trail import Trail
 from chugo_vehicle.core.vehicle import load_vehicle
 
 REPO = Path(__file__).resolve().parent.parent

@@ -384,4 +384,3 @@ class ConfigurationEstimator:
         q = BodyConfiguration(theta_a, theta_b, *(float(a) for a in self._alpha))
         return ConfigurationEstimate(q=q, axle_speed_mps=speed, correction_m=correction,
                                      trail_points=len(self._trail))
-

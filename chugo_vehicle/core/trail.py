@@ -23,6 +23,7 @@ PRUNE_MARGIN_M = 1e-9
 #: Row indices for project()'s gather (allocated once).
 _ROWS = np.arange(64)
 
+
 class Trail:
     """A polyline of axle-centre positions with arc-length lookup.
 
@@ -85,7 +86,7 @@ class Trail:
 
     @property
     def points(self) -> np.ndarray:
-        """The trail's points, (n, 2), first to last (a copy)."""
+        """Return the trail's points, (n, 2), first to last (a copy)."""
         return np.stack([self._px, self._pz], axis=-1)
 
     def __len__(self) -> int:
@@ -225,4 +226,3 @@ class Trail:
                                   0.0), 1.0)
         worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
         return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
-
