@@ -39,7 +39,7 @@ from chugo_vehicle.paths import config_path
 
 GROUP_KEYS = ('alpha_rear', 'alpha_middle', 'alpha_front')
 #: EstimatorSettings that reproduce the estimator before this bench's change.
-BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False}
+BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False, 'front_alpha_average': 0}
 #: A jump of the true α: this much between two samples [rad] ...
 JUMP_RAD = math.radians(20.0)
 #: ... and the window around it left out of the "outside jumps" RMS [s].

@@ -45,7 +45,8 @@ OUT = ROOT / 'bench' / 'results' / 'estimator_cost.json'
 #: main before the estimator's split and cost work.
 BEFORE_REV = 'e2a5467'
 #: EstimatorSettings that switch the accuracy changes after BEFORE_REV off.
-OLD_SETTINGS = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False}
+OLD_SETTINGS = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False,
+                'front_alpha_average': 0}
 
 
 def record(scenario: str, seed: int = 0) -> list:

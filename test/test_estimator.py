@@ -174,7 +174,7 @@ def test_corner_rule_removes_the_chord_error_at_upward_corners(prototype, kind):
     with_rule = _run(prototype, kind)[0]
     without = _run(prototype, kind, corner_rad=0.0)[0]
     sq_with, sq_without = (with_rule ** 2).sum(axis=0), (without ** 2).sum(axis=0)
-    # Squared error, measured (step / slope): middle −29 % / −64 %, front −26 % / −17 %;
+    # Squared error, measured (step / slope): middle −29 % / −64 %, front −9 % / −25 %;
     # the rear does not use the rule (corner_rear) and moves by +11 % / +9 % through the
     # middle axle's odometry, whose group ratios use the other α's.
     assert sq_with[1] < 0.8 * sq_without[1], (sq_with, sq_without)
@@ -193,6 +193,7 @@ def test_front_averaging_thins_the_trail_noise(prototype):
 
 
 @pytest.mark.parametrize('settings', [{'front_average': 0}, {'front_average': 1.5},
+                                      {'front_alpha_average': -1},
                                       {'corner_rad': -0.1}, {'corner_margin_m': math.nan}])
 def test_bad_corner_and_averaging_settings_raise(prototype, settings):
     with pytest.raises(ChugoError):

@@ -68,6 +68,7 @@ class EstimatorSettings:
     corner_margin_m: float = 0.0        # an axle takes a corner's new side this far past it
     front_live: bool = True             # the front chord ends at the axle, not the trail's end
     corner_rear: bool = False           # the corner rule for the rear group too
+    front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -89,6 +90,9 @@ class EstimatorSettings:
             raise ChugoError('estimator: search_steps must be >= 1')
         if int(self.front_average) != self.front_average or self.front_average < 1:
             raise ChugoError('estimator: front_average must be an integer >= 1')
+        if int(self.front_alpha_average) != self.front_alpha_average or \
+                self.front_alpha_average < 0:
+            raise ChugoError('estimator: front_alpha_average must be an integer >= 0')
         for name in ('corner_rad', 'corner_margin_m'):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
@@ -288,6 +292,13 @@ class ConfigurationEstimator:
             fronts.append(front)
             n = len(fronts)
             front = (sum(f[0] for f in fronts) / n, sum(f[1] for f in fronts) / n)
+        # The front chord ends at the axle's position now (averaged over fewer samples than
+        # the trail: the trail needs the noise thinned, the direction the lag short).
+        front_now = front
+        if s.front_alpha_average and s.front_average > 1:
+            recent = list(self._fronts)[-s.front_alpha_average:]
+            k = len(recent)
+            front_now = (sum(f[0] for f in recent) / k, sum(f[1] for f in recent) / k)
         last_x, last_z = trail.last()
         step_x, step_z = front[0] - last_x, front[1] - last_z
         step_len = float(np.hypot(step_x, step_z))
@@ -315,7 +326,7 @@ class ConfigurationEstimator:
             end = trail.length
             chord = s.front_chord_m / 2.0
             if s.front_live:
-                alpha_front, recent, older = self._front_chords(trail, front, 2.0 * chord)
+                alpha_front, recent, older = self._front_chords(trail, front_now, 2.0 * chord)
             else:
                 alpha_front = trail.tangent(end - chord, chord)
                 recent = trail.tangent(end - chord / 2.0, chord / 2.0)
