@@ -1,4 +1,4 @@
-"""Online body-configuration estimate (θa, θb, α per axle group) and wheel odometry.
+"""Online body-configuration estimate (θa, θb, α per axle group).
 
 The paper measures θa (potentiometer) and θb (tilt meter) but does not say where the contact
 angle α comes from. This estimator obtains it online, without ground truth, from the
@@ -8,7 +8,7 @@ two-link geometry (``docs/estimator.md`` has the derivation and the measured err
    ground offset by the wheel radius — because the groups drive in file over the same ground.
    The front axle traces it first: its position ``F = M + L_f·e(θa + θb)`` relative to the
    middle axle ``M`` follows from the measured angles alone, so the estimator records the
-   front axle's path (the *trail*) as it goes.
+   front axle's path (the *trail*, ``core/trail.py``) as it goes.
 2. ``M`` advances along the trail by the wheel odometry: the slower of the middle-axle
    speeds the two rear-link groups imply (a slipping wheel over-reads, and on a climb all
    groups slip together), or the median over the three groups (``speed_rule``). The
@@ -27,6 +27,7 @@ axle at the first sample.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 from typing import Sequence
@@ -34,7 +35,8 @@ from typing import Sequence
 import numpy as np
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
+from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
+from chugo_vehicle.core.trail import Trail
 from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 
 
@@ -61,6 +63,12 @@ class EstimatorSettings:
     max_alpha_rad: float = math.pi / 2  # |α| bound (a vertical step face)
     speed_rule: str = 'slowest'         # middle-axle speed from the groups: median | slowest
     input_lag_s: float = 0.0            # lag of the angle inputs to undo (≤ the bridge's τ) [s]
+    front_average: int = 3              # front-axle positions averaged per trail point (1: off)
+    corner_rad: float = 0.3             # an upward turn this sharp is a corner (0: off)
+    corner_margin_m: float = 0.0        # an axle takes a corner's new side this far past it
+    front_live: bool = True             # the front chord ends at the axle, not the trail's end
+    corner_rear: bool = False           # the corner rule for the rear group too
+    front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -80,6 +88,15 @@ class EstimatorSettings:
                              f'got {self.input_lag_s}')
         if self.search_steps < 1:
             raise ChugoError('estimator: search_steps must be >= 1')
+        if int(self.front_average) != self.front_average or self.front_average < 1:
+            raise ChugoError('estimator: front_average must be an integer >= 1')
+        if int(self.front_alpha_average) != self.front_alpha_average or \
+                self.front_alpha_average < 0:
+            raise ChugoError('estimator: front_alpha_average must be an integer >= 0')
+        for name in ('corner_rad', 'corner_margin_m'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ChugoError(f'estimator: {name} must be finite and >= 0, got {value}')
         return self
 
 
@@ -91,139 +108,6 @@ class ConfigurationEstimate:
     axle_speed_mps: float          # fused speed of the middle axle along its tangent
     correction_m: float            # how far the rear-link check moved M this update
     trail_points: int
-
-
-#: project() prunes far segments (exactly) when it would otherwise test more than this many.
-PRUNE_MIN_SEGMENTS = 48
-#: ... and at least this many points (one point against every segment is cheap already).
-PRUNE_MIN_POINTS = 8
-#: Closest segments (by bounding box) whose distances bound the search.
-PRUNE_SEED_SEGMENTS = 6
-#: Rounding margin of the pruning bound [m].
-PRUNE_MARGIN_M = 1e-9
-
-
-def _unit(phi):
-    return np.array([math.cos(phi), math.sin(phi)])
-
-
-class _Trail:
-    """A polyline of axle-centre positions with arc-length lookup.
-
-    The per-segment arrays (start, direction, squared length; x and z contiguous) are kept
-    between calls and rebuilt only when the trail changes: :meth:`project` and :meth:`at`
-    run several times per estimator update on the same trail.
-    """
-
-    def __init__(self, points: np.ndarray):
-        self.points = np.asarray(points, dtype=float)
-        self._update_arc()
-
-    def _update_arc(self):
-        pts = self.points
-        seg = np.diff(pts, axis=0)
-        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        self.arc = np.concatenate([[0.0], np.cumsum(self.seg_len)])
-        self._length = float(self.arc[-1])
-        self._px = np.ascontiguousarray(pts[:, 0])
-        self._pz = np.ascontiguousarray(pts[:, 1])
-        self._ax, self._az = self._px[:-1], self._pz[:-1]
-        self._dx = np.ascontiguousarray(seg[:, 0])
-        self._dz = np.ascontiguousarray(seg[:, 1])
-        self._length2 = np.maximum(self._dx * self._dx + self._dz * self._dz, 1e-18)
-        self._sqrt_length2 = np.sqrt(self._length2)
-        # Segment bounding boxes, for pruning in project().
-        self._bx0 = np.minimum(self._px[:-1], self._px[1:])
-        self._bx1 = np.maximum(self._px[:-1], self._px[1:])
-        self._bz0 = np.minimum(self._pz[:-1], self._pz[1:])
-        self._bz1 = np.maximum(self._pz[:-1], self._pz[1:])
-
-    @property
-    def length(self) -> float:
-        return self._length
-
-    def append(self, point: np.ndarray):
-        self.points = np.vstack([self.points, point])
-        self._update_arc()
-
-    def prune_before(self, sigma: float) -> float:
-        """Drop points entirely before arc length ``sigma``; return the arc shift."""
-        keep = int(np.searchsorted(self.arc, sigma, side='right')) - 1
-        if keep <= 0:
-            return 0.0
-        shift = float(self.arc[keep])
-        self.points = self.points[keep:]
-        self._update_arc()
-        return shift
-
-    def at(self, sigma):
-        """Return the point(s) at arc length(s) ``sigma`` (clamped to the trail)."""
-        sigma = np.clip(sigma, 0.0, self._length)
-        x = np.interp(sigma, self.arc, self._px)
-        z = np.interp(sigma, self.arc, self._pz)
-        return np.stack([x, z], axis=-1)
-
-    def at_xz(self, sigma: float) -> tuple[float, float]:
-        """Return the point at one arc length as floats (as :meth:`at`)."""
-        sigma = min(max(sigma, 0.0), self._length)
-        return (float(np.interp(sigma, self.arc, self._px)),
-                float(np.interp(sigma, self.arc, self._pz)))
-
-    def tangent(self, sigma: float, half_chord: float) -> float:
-        """Return the direction [rad] of the chord centred on ``sigma``."""
-        length = self._length
-        lo = max(0.0, sigma - half_chord)
-        hi = min(length, sigma + half_chord)
-        if hi - lo < 1e-9:
-            lo, hi = max(0.0, length - 2 * half_chord), length
-        ax, az = self.at_xz(lo)
-        bx, bz = self.at_xz(hi)
-        return math.atan2(bz - az, bx - ax)
-
-    def project(self, points: np.ndarray, sigma_max: float | None = None):
-        """Return (distance, arc length) of the nearest trail point for each of ``points``."""
-        pts = np.atleast_2d(points)
-        ax, az, dx, dz = self._ax, self._az, self._dx, self._dz
-        length2 = self._length2
-        sqrt_length2 = self._sqrt_length2
-        n = len(dx)
-        if sigma_max is not None:
-            n = max(1, int(np.searchsorted(self.arc, sigma_max, side='right')))
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        index = None
-        if n > PRUNE_MIN_SEGMENTS and len(pts) >= PRUNE_MIN_POINTS:
-            index = self._near_segments(pts, n)
-            ax, az, dx, dz = ax[index], az[index], dx[index], dz[index]
-            length2 = length2[index]
-        elif n < len(dx):
-            ax, az, dx, dz, length2 = ax[:n], az[:n], dx[:n], dz[:n], length2[:n]
-        # Same operations, per component, as the (m, k, 2) form: identical numbers.
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0, 1.0)   # (m, k)
-        dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
-        local = np.argmin(dist, axis=1)
-        rows = np.arange(pts.shape[0])
-        best = local if index is None else index[local]
-        sigma = self.arc[best] + u[rows, local] * sqrt_length2[best]
-        return dist[rows, local], sigma
-
-    def _near_segments(self, pts: np.ndarray, n: int) -> np.ndarray:
-        """Return, in order, the indices (< n) of every segment that can be nearest to a point.
-
-        Exact pruning: a segment whose bounding box is farther from the points' bounding box
-        than the worst nearest distance over a few close segments cannot be the nearest one
-        of any point (a margin covers rounding), so :meth:`project` gives the same answer.
-        """
-        qx0, qz0 = pts.min(axis=0)
-        qx1, qz1 = pts.max(axis=0)
-        gap_x = np.maximum(np.maximum(self._bx0[:n] - qx1, qx0 - self._bx1[:n]), 0.0)
-        gap_z = np.maximum(np.maximum(self._bz0[:n] - qz1, qz0 - self._bz1[:n]), 0.0)
-        bound = np.hypot(gap_x, gap_z)
-        seed = np.argpartition(bound, PRUNE_SEED_SEGMENTS)[:PRUNE_SEED_SEGMENTS]
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        ax, az, dx, dz = self._ax[seed], self._az[seed], self._dx[seed], self._dz[seed]
-        u = np.clip(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed], 0.0, 1.0)
-        worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
-        return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
 
 
 class ConfigurationEstimator:
@@ -246,12 +130,21 @@ class ConfigurationEstimator:
         self._joint = joint - middle
         self._front_from_joint = front - joint
         self.rear_length_m = float(np.hypot(*self._rear))
+        # The same vectors as float pairs (the update works on floats, not 2-element arrays).
+        self._rear_xz = tuple(float(v) for v in self._rear)
+        self._joint_xz = tuple(float(v) for v in self._joint)
+        self._front_from_joint_xz = tuple(float(v) for v in self._front_from_joint)
         r = vehicle.wheel_radius_m
         self._speed_rows = {}
         for g in GROUPS:
             rows = [(i, w.sign * w.drive[0] * r) for i, w in enumerate(vehicle.wheels)
                     if w.group == g and w.drives_x]
             self._speed_rows[g] = rows
+        self._speed_lists = [[(i, float(k)) for i, k in self._speed_rows[g]] for g in GROUPS]
+        self._n_wheels = len(vehicle.wheels)
+        s = self.settings
+        # np.linspace(-w, w, n), computed once: the candidates' offsets from the odometry.
+        self._offsets = np.linspace(-s.search_window_m, s.search_window_m, s.search_steps)
         self.reset()
 
     def reset(self) -> None:
@@ -259,14 +152,19 @@ class ConfigurationEstimator:
         self._trail = None
         self._sigma_m = 0.0
         self._t = None
-        self._alpha = np.zeros(3)
+        self._alpha = [0.0, 0.0, 0.0]
         self._last_front = None
         self._raw = None
+        self._fronts = deque(maxlen=int(self.settings.front_average))
 
     # ------------------------------------------------------------------ geometry
-    def _rotate(self, vec, phi):
+    @staticmethod
+    def _rotate_xz(vec, phi) -> tuple[float, float]:
         c, s = math.cos(phi), math.sin(phi)
-        return np.array([vec[0] * c - vec[1] * s, vec[0] * s + vec[1] * c])
+        return vec[0] * c - vec[1] * s, vec[0] * s + vec[1] * c
+
+    def _rotate(self, vec, phi):
+        return np.array(self._rotate_xz(vec, phi))
 
     def _rear_offset(self, theta_b):
         return self._rotate(self._rear, theta_b)
@@ -275,10 +173,24 @@ class ConfigurationEstimator:
         return self._rotate(self._joint, theta_b) + \
             self._rotate(self._front_from_joint, theta_a + theta_b)
 
-    def group_speeds(self, wheel_velocities: np.ndarray) -> np.ndarray:
+    def _front_offset_xz(self, theta_a, theta_b) -> tuple[float, float]:
+        jx, jz = self._rotate_xz(self._joint_xz, theta_b)
+        fx, fz = self._rotate_xz(self._front_from_joint_xz, theta_a + theta_b)
+        return jx + fx, jz + fz
+
+    def group_speeds(self, wheel_velocities) -> np.ndarray:
         """Return each group's axle speed along its drive direction [m/s] (x-drive wheels)."""
-        return np.array([np.mean([k * wheel_velocities[i] for i, k in self._speed_rows[g]])
-                         for g in GROUPS])
+        return np.array(self._group_speeds(wheel_velocities))
+
+    def _group_speeds(self, omega) -> list[float]:
+        # The mean as np.mean takes it for fewer than 8 values: a running sum, then / n.
+        speeds = []
+        for rows in self._speed_lists:
+            total = 0.0
+            for i, k in rows:
+                total += k * omega[i]
+            speeds.append(total / len(rows))
+        return speeds
 
     def _start(self, theta_a, theta_b):
         s = self.settings
@@ -290,9 +202,9 @@ class ConfigurationEstimator:
         for a, b in ((behind, r), (r, m), (m, f)):
             n = max(1, int(math.ceil(np.hypot(*(b - a)) / s.trail_spacing_m)))
             pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
-        self._trail = _Trail(np.array(pts))
+        self._trail = Trail(np.array(pts))
         self._sigma_m = float(self._trail.project(m)[1][0])
-        self._alpha = np.array([theta_b, theta_b, theta_a + theta_b])
+        self._alpha = [theta_b, theta_b, theta_a + theta_b]
         self._last_front = f
 
     # ------------------------------------------------------------------ update
@@ -307,10 +219,11 @@ class ConfigurationEstimator:
         :raises ChugoError: on non-finite input or a wrong number of wheels.
         """
         omega = np.asarray(wheel_velocities, dtype=float)
-        if omega.shape != (len(self.vehicle.wheels),):
-            raise ChugoError(f'estimator: expected {len(self.vehicle.wheels)} wheel '
+        if omega.shape != (self._n_wheels,):
+            raise ChugoError(f'estimator: expected {self._n_wheels} wheel '
                              f'velocities, got {omega.shape}')
-        if not (np.all(np.isfinite(omega)) and math.isfinite(theta_a)
+        omega = omega.tolist()
+        if not (all(math.isfinite(w) for w in omega) and math.isfinite(theta_a)
                 and math.isfinite(theta_b) and math.isfinite(t_s)):
             raise ChugoError('estimator: non-finite input')
         s = self.settings
@@ -333,7 +246,7 @@ class ConfigurationEstimator:
         dt = min(dt, 0.2)      # a long gap is not a licence to extrapolate far
         trail = self._trail
         # 2. Odometry: median of the middle-axle speeds the groups imply, s_M = s_g / k_g.
-        speeds = self.group_speeds(omega)
+        speeds = self._group_speeds(omega)
         q_prev = BodyConfiguration(theta_a, theta_b, *self._alpha)
         ratios = self.kinematics.group_ratios(q_prev)
         implied = [speeds[i] / ratios[g] if abs(ratios[g]) > 1e-6 else speeds[1]
@@ -347,12 +260,13 @@ class ConfigurationEstimator:
             speed = float(sorted(implied)[1])      # the median of three
         sigma = min(max(self._sigma_m + speed * dt, 0.0), trail.length)
         # 3. Rear-link check: R = M + rear offset must lie on the trail behind M.
-        rear_offset = self._rear_offset(theta_b)
-        cand = sigma + np.linspace(-s.search_window_m, s.search_window_m, s.search_steps)
-        cand = np.clip(cand, 0.0, trail.length)
+        rear_x, rear_z = self._rotate_xz(self._rear_xz, theta_b)
+        cand = np.minimum(np.maximum(sigma + self._offsets, 0.0), trail.length)
         # The candidates and M's own odometric position (last row) in one projection.
-        dist, _ = trail.project(trail.at(np.append(cand, sigma)) + rear_offset,
-                                sigma_max=sigma)
+        check = trail.at(np.append(cand, sigma))
+        check[:, 0] += rear_x
+        check[:, 1] += rear_z
+        dist, _ = trail.project(check, sigma_max=sigma)
         here = float(dist[-1])
         dist = dist[:-1]
         cost = (dist / s.geometry_sigma_m) ** 2 + ((cand - sigma) / s.odometry_sigma_m) ** 2
@@ -366,15 +280,31 @@ class ConfigurationEstimator:
         best = min(max(best, low - s.trail_spacing_m), high + s.trail_spacing_m)
         correction = best - sigma
         self._sigma_m = best
-        middle = trail.at(best)
+        mx, mz = trail.at_xz(best)
         # 1. Record the front axle's path.
-        front = middle + self._front_offset(theta_a, theta_b)
-        last = trail.points[-1]
-        step = front - last
-        step_len = float(np.hypot(*step))
+        off_x, off_z = self._front_offset_xz(theta_a, theta_b)
+        front = (mx + off_x, mz + off_z)
+        if s.front_average > 1:
+            # Average the last positions: on a straight path the mean lies on the path too,
+            # so this thins the angle noise the trail records without bending it (corners
+            # are rounded over the averaged distance).
+            fronts = self._fronts
+            fronts.append(front)
+            n = len(fronts)
+            front = (sum(f[0] for f in fronts) / n, sum(f[1] for f in fronts) / n)
+        # The front chord ends at the axle's position now (averaged over fewer samples than
+        # the trail: the trail needs the noise thinned, the direction the lag short).
+        front_now = front
+        if s.front_alpha_average and s.front_average > 1:
+            recent = list(self._fronts)[-s.front_alpha_average:]
+            k = len(recent)
+            front_now = (sum(f[0] for f in recent) / k, sum(f[1] for f in recent) / k)
+        last_x, last_z = trail.last()
+        step_x, step_z = front[0] - last_x, front[1] - last_z
+        step_len = float(np.hypot(step_x, step_z))
         if step_len >= s.trail_spacing_m:
             heading = trail.tangent(trail.length, s.trail_spacing_m)
-            along = step[0] * math.cos(heading) + step[1] * math.sin(heading)
+            along = step_x * math.cos(heading) + step_z * math.sin(heading)
             if along > -0.7 * step_len:      # forward or climbing, not retreating
                 trail.append(front)
         # 4. α per group from the trail's tangents.
@@ -382,110 +312,86 @@ class ConfigurationEstimator:
         # Look ahead in the direction of travel: an axle pressed against a step face moves
         # along the trail ahead of it, not along the floor it is leaving.
         lead = half * s.lead_fraction * (1.0 if speed >= 0.0 else -1.0)
-        alpha_middle = trail.tangent(best + lead, half)
-        _, sigma_rear = trail.project(middle + rear_offset, sigma_max=best)
-        alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
-        dist_front, sigma_front = trail.project(front)
+        forward = speed >= 0.0
+        alpha_middle = self._corner_tangent(best, forward)
+        if alpha_middle is None:
+            alpha_middle = trail.tangent(best + lead, half)
+        _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
+        alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward and s.corner_rear)
+        if alpha_rear is None:
+            alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
+        _, sigma_front = trail.project(np.array([front]))
         if trail.length - float(sigma_front[0]) < s.front_chord_m:
             # Leading: the direction the front axle's trail has been growing in.
             end = trail.length
-            alpha_front = trail.tangent(end - s.front_chord_m / 2.0, s.front_chord_m / 2.0)
+            chord = s.front_chord_m / 2.0
+            if s.front_live:
+                alpha_front, recent, older = self._front_chords(trail, front_now, 2.0 * chord)
+            else:
+                alpha_front = trail.tangent(end - chord, chord)
+                recent = trail.tangent(end - chord / 2.0, chord / 2.0)
+                older = trail.tangent(end - 1.5 * chord, chord / 2.0)
+            if s.corner_rad > 0.0 and forward and recent - older > s.corner_rad:
+                # A corner in the last chord: the newer half is the direction now.
+                alpha_front = recent
         else:
             alpha_front = trail.tangent(float(sigma_front[0]), half)
-        self._alpha = np.clip([alpha_rear, alpha_middle, alpha_front],
-                              -s.max_alpha_rad, s.max_alpha_rad)
+        bound = s.max_alpha_rad
+        self._alpha = [min(max(a, -bound), bound)
+                       for a in (alpha_rear, alpha_middle, alpha_front)]
         # Keep the trail short: history behind the rear axle only.
         shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
         self._sigma_m -= shift
         return self._estimate(theta_a, theta_b, speed, correction)
 
+    @staticmethod
+    def _front_chords(trail, front, chord: float) -> tuple[float, float, float]:
+        """Return the directions of the chord ending at the front axle, its newer and older half.
+
+        The chord runs from the trail, ``chord`` behind the axle, to the axle's position now
+        (not to the last recorded trail point, which is up to a point spacing older).
+        """
+        fx, fz = front
+        lx, lz = trail.last()
+        reach = trail.length + math.hypot(fx - lx, fz - lz)
+        ax, az = trail.at_xz(reach - chord)
+        bx, bz = trail.at_xz(reach - chord / 2.0)
+        return (math.atan2(fz - az, fx - ax), math.atan2(fz - bz, fx - bx),
+                math.atan2(bz - az, bx - ax))
+
+    def _corner_tangent(self, sigma: float, forward: bool) -> float | None:
+        """Return α at ``sigma`` if an upward corner of the trail is near it, else None.
+
+        Where the ground turns upward (the foot of a ramp or of a step face) the axle path
+        has a corner, not a bend: the wheel meets the new surface when its axle reaches
+        the corner, and α jumps there. (Where it turns downward, over an edge, the axle
+        rolls round the edge on an arc of the wheel radius and the centred chord is right.)
+        A chord across a corner reads an angle in between; so if the chords behind and
+        ahead of ``sigma`` turn upward by more than ``corner_rad``, the corner is placed
+        where the turn over half chords is largest, and α is the chord on the axle's side
+        of it, the new side from ``corner_margin_m`` past the corner on (the odometry runs
+        ahead of the axle while the wheels slip).
+        """
+        s = self.settings
+        if s.corner_rad <= 0.0 or not forward:
+            return None
+        trail = self._trail
+        c = 2.0 * s.tangent_half_chord_m
+        if trail.tangent(sigma + c / 2, c / 2) - trail.tangent(sigma - c / 2, c / 2) \
+                <= s.corner_rad:
+            return None
+        q = c / 4
+        best_turn, corner = -math.inf, sigma
+        for k in range(-8, 9):
+            at = sigma + k * c / 8
+            turn = trail.tangent(at + q, q) - trail.tangent(at - q, q)
+            if turn > best_turn:
+                best_turn, corner = turn, at
+        if sigma < corner + s.corner_margin_m:
+            return trail.tangent(corner - c / 2, c / 2)
+        return trail.tangent(corner + c / 2, c / 2)
+
     def _estimate(self, theta_a, theta_b, speed, correction) -> ConfigurationEstimate:
         q = BodyConfiguration(theta_a, theta_b, *(float(a) for a in self._alpha))
         return ConfigurationEstimate(q=q, axle_speed_mps=speed, correction_m=correction,
-                                     trail_points=len(self._trail.points))
-
-
-@dataclass(frozen=True)
-class OdometryState:
-    """Pose and twist of base_link in the odom frame, with covariances (REP-103)."""
-
-    x_m: float
-    y_m: float
-    z_m: float
-    yaw_rad: float
-    twist: np.ndarray               # [ẋ along the tangent, ẏ, θ̇] (m/s, m/s, rad/s)
-    velocity_xyz: np.ndarray        # linear velocity in base_link's yaw frame [m/s]
-    pose_covariance: np.ndarray     # 6 × 6 (x, y, z, roll, pitch, yaw)
-    twist_covariance: np.ndarray    # 6 × 6
-
-
-class ConfigurationOdometry:
-    """Integrate the body twist Ẋ = J(q)·ω (eq. 13) into a pose.
-
-    The twist's ẋ is the middle axle's speed along its ground tangent, so the horizontal
-    advance is ẋ·cos α_middle and the climb ẋ·sin α_middle. The twist covariance comes from
-    the least-squares residual of the redundant wheels (σ² = |K·Ẋ − ω|² / (n − 3),
-    Cov = σ²·(KᵀK)⁻¹, floored by ``min_wheel_sigma``); the pose covariance accumulates it.
-
-    :param model: PROPOSED uses the estimated q; FIXED gives the flat odometry to compare.
-    """
-
-    def __init__(self, vehicle: VehicleDescription, model: ReferenceModel =
-                 ReferenceModel.PROPOSED, min_wheel_sigma_radps: float = 0.05):
-        self.kinematics = Kinematics(vehicle)
-        self.model = model
-        self.min_wheel_sigma = float(min_wheel_sigma_radps)
-        self.reset()
-
-    def reset(self) -> None:
-        """Return to the origin with zero uncertainty."""
-        self._pose = np.zeros(4)                    # x, y, z, yaw
-        self._pose_cov = np.zeros((6, 6))
-        self._t = None
-
-    def update(self, t_s: float, wheel_velocities: Sequence[float],
-               q: BodyConfiguration) -> OdometryState:
-        """Integrate up to ``t_s`` with the wheel velocities [rad/s] measured at ``t_s``."""
-        omega = np.asarray(wheel_velocities, dtype=float)
-        result = self.kinematics.inverse_for(q, self.model)
-        k = result.matrix
-        twist = np.linalg.lstsq(k, omega, rcond=None)[0]
-        if not np.all(np.isfinite(twist)):
-            raise ChugoError('odometry: non-finite twist')
-        n = k.shape[0]
-        residual = k @ twist - omega
-        sigma2 = max(float(residual @ residual) / max(n - 3, 1), self.min_wheel_sigma ** 2)
-        cov3 = sigma2 * np.linalg.pinv(k.T @ k)
-        alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
-        yaw = self._pose[3]
-        v_fwd, v_lat, yaw_rate = twist
-        vx = v_fwd * math.cos(alpha)
-        vz = v_fwd * math.sin(alpha)
-        dt = 0.0 if self._t is None else min(max(t_s - self._t, 0.0), 0.2)
-        self._t = t_s if self._t is None else max(self._t, t_s)
-        if dt > 0.0:
-            mid_yaw = yaw + 0.5 * yaw_rate * dt
-            c, s = math.cos(mid_yaw), math.sin(mid_yaw)
-            self._pose += np.array([(vx * c - v_lat * s) * dt, (vx * s + v_lat * c) * dt,
-                                    vz * dt, yaw_rate * dt])
-            # Planar Jacobian of the pose step w.r.t. the twist.
-            g = np.zeros((6, 3))
-            g[0, 0], g[0, 1] = math.cos(alpha) * c * dt, -s * dt
-            g[1, 0], g[1, 1] = math.cos(alpha) * s * dt, c * dt
-            g[2, 0] = math.sin(alpha) * dt
-            g[5, 2] = dt
-            self._pose_cov = self._pose_cov + g @ cov3 @ g.T
-        twist_cov = np.zeros((6, 6))
-        idx = [0, 1, 5]
-        twist_cov[np.ix_(idx, idx)] = cov3
-        # Unobserved axes: large, so consumers do not trust them.
-        for i in (2, 3, 4):
-            twist_cov[i, i] = 1e3
-        pose_cov = self._pose_cov.copy()
-        for i in (3, 4):
-            pose_cov[i, i] = 1e3
-        return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
-                             z_m=float(self._pose[2]),
-                             yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),
-                             twist=twist, velocity_xyz=np.array([vx, v_lat, vz]),
-                             pose_covariance=pose_cov, twist_covariance=twist_cov)
+                                     trail_points=len(self._trail))

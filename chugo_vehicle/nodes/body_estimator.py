@@ -2,7 +2,7 @@
 
 Subscribes ``passive_joint_states``, ``body_tilt`` and ``wheel_states``; when the three latest
 samples agree in stamp (within ``sync_tolerance_s``) it runs the ROS-free
-:class:`ConfigurationEstimator` and :class:`ConfigurationOdometry` and publishes
+:class:`ConfigurationEstimator` and :class:`ConfigurationOdometry` (core/) and publishes
 ``body_configuration`` (θa, θb, α_rear, α_middle, α_front) and ``odom``, both stamped with
 the wheel sample's stamp. θb = −pitch (REP-103) of ``body_tilt``; θa = ``joint_1``.
 """
@@ -18,8 +18,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.estimator import ConfigurationEstimator, ConfigurationOdometry
+from chugo_vehicle.core.estimator import ConfigurationEstimator
 from chugo_vehicle.core.kinematics import BodyConfiguration
+from chugo_vehicle.core.odometry import ConfigurationOdometry
 from chugo_vehicle.core.params import estimator_settings, estimator_specs
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
@@ -62,6 +63,8 @@ class BodyEstimator(Node):
         self._last_values = None           # (q values, trail correction) of the last update
         self._config_msg = JointState(name=list(BodyConfiguration.NAMES))
         self._config_msg.header.frame_id = 'base_link'
+        self._odom_msg = Odometry()
+        self._alpha_middle = 0.0
         # Recent samples per stream, oldest first: in lockstep the simulator may publish
         # wheel_states(t+1) before the bridge's joints(t) arrive, so match by stamp.
         self._joints = deque(maxlen=BUFFER)     # (t, theta_a, theta_a_rate)
@@ -226,7 +229,8 @@ class BodyEstimator(Node):
         self.diag.values['trail_correction_m'] = f'{correction:.4f}'
 
     def _odometry_msg(self, stamp, odom, theta_b, roll) -> Odometry:
-        msg = Odometry()
+        # One message, refilled per sample (publish serialises it before returning).
+        msg = self._odom_msg
         msg.header.stamp = stamp
         msg.header.frame_id = self.settings.odom_frame_id
         msg.child_frame_id = self.settings.base_frame_id
