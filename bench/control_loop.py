@@ -29,7 +29,7 @@ import numpy as np
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
 from chugo_vehicle.core.pid import PidGains, WheelPid
 from chugo_vehicle.core.vehicle import load_vehicle
-from chugo_vehicle.process import stop_group
+from chugo_vehicle.graph.supervisor import stop_group
 from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
 
 REPO = Path(__file__).resolve().parent.parent

@@ -12,8 +12,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
-CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
-                 'traction_controller')
+from chugo_vehicle.nodes._main import CONTROL_NODES
 
 
 def generate_launch_description():

@@ -71,15 +71,10 @@ class NodeProcess:
                                      text=True, start_new_session=True)
 
     def stop(self, timeout: float = 30.0):
-        """Stop the process with SIGINT; return (returncode, stdout, stderr)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(subprocess.signal.SIGINT)
-        try:
-            out, err = self.proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, err = self.proc.communicate()
-        return self.proc.returncode, out, err
+        """Stop the process (SIGINT, SIGKILL after ``timeout``); return (code, out, err)."""
+        from chugo_vehicle.graph.supervisor import stop_processes
+        stopped = stop_processes([self.proc], timeout)[0]
+        return stopped.returncode, stopped.stdout, stopped.stderr
 
 
 @pytest.fixture

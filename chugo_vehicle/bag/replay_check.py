@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 import subprocess
-import sys
 import tempfile
 import time
 
@@ -20,12 +19,10 @@ from chugo_vehicle.bag.compare import compare_topic
 from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import allocation_for
+from chugo_vehicle.graph.supervisor import Supervisor
+from chugo_vehicle.nodes._main import CONTROL_NODES
 from chugo_vehicle.paths import config_path
-from chugo_vehicle.process import stop_group
-from chugo_vehicle.ros_env import release_domain_id, reserve_domain_id, ros_environment
-
-CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
-                 'traction_controller')
+from chugo_vehicle.ros_env import release_domain_id, reserve_domain_id
 INPUT_TOPICS = ('clock', 'wheel_states', 'analog_inputs', 'cmd_vel', 'robot_description',
                 'sim/body_configuration')
 OUTPUT_TOPICS = ('wheel_references', 'wheel_effort_commands', 'body_configuration',
@@ -46,13 +43,6 @@ class ReplayResult:
         return self.player_exit == 0 and all(
             c.matched > 0 and c.only_reference == 0 and c.max_abs_diff <= tolerance
             for c in self.comparisons)
-
-
-def _exe(name: str) -> str:
-    path = Path(sys.prefix) / 'bin' / name
-    if not path.exists():
-        raise ChugoError(f'{name} is not installed in {sys.prefix}')
-    return str(path)
 
 
 def run_replay_check(bag, controller: str = 'proposed', output=None,
@@ -79,16 +69,11 @@ def run_replay_check(bag, controller: str = 'proposed', output=None,
     reserved = domain_id is None
     if reserved:
         domain_id = reserve_domain_id()
-    env = ros_environment(domain_id)
     params = str(config_path('controller.yaml'))
-    sink = log if log is not None else subprocess.DEVNULL
-    procs = []
+    graph = Supervisor(domain_id, output=log if log is not None else subprocess.DEVNULL)
 
     def start(name, *args):
-        procs.append(subprocess.Popen([_exe(name), *args], env=env, stdout=sink,
-                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      start_new_session=True))
-        return procs[-1]
+        return graph.start(name, list(args))
 
     player_exit = 1
     try:
@@ -100,9 +85,8 @@ def run_replay_check(bag, controller: str = 'proposed', output=None,
                 extra += ['-p', f'allocation:={allocation_for(controller)}']
             start(name, '--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
                   *extra)
-        recorder = start('bag_recorder', '--ros-args', '-p', f'output:={output}',
-                         '-p', f'topics:=[{", ".join(OUTPUT_TOPICS)}]',
-                         '-p', 'use_sim_time:=true')
+        start('bag_recorder', '--ros-args', '-p', f'output:={output}',
+              '-p', f'topics:=[{", ".join(OUTPUT_TOPICS)}]', '-p', 'use_sim_time:=true')
         player = start('bag_player', '--ros-args', '-p', f'bag:={Path(bag).resolve()}',
                        '-p', f'topics:=[{", ".join(inputs)}]',
                        '-p', f'lockstep_topics:=[{", ".join(sync_topics)}]',
@@ -114,17 +98,16 @@ def run_replay_check(bag, controller: str = 'proposed', output=None,
         while player.poll() is None:
             if time.monotonic() > deadline:
                 raise ChugoError(f'replay did not finish within {timeout_s:g} s')
-            dead = [p.args[0] for p in procs if p.poll() is not None and p is not player]
+            dead = [n for n in graph.exited() if n != 'bag_player']
             if dead:
                 raise ChugoError(f'process(es) exited during the replay: {dead}')
             time.sleep(0.1)
         player_exit = player.returncode
         time.sleep(0.5)
-        if stop_group(recorder) != 0:
+        if graph.stop(timeout_s=15.0, names=('bag_recorder',))['bag_recorder'][0] != 0:
             raise ChugoError('the recorder of the live outputs failed')
     finally:
-        for proc in procs:
-            stop_group(proc)
+        graph.stop(timeout_s=15.0)
         if reserved:
             release_domain_id(domain_id)
     live = open_bag(output)

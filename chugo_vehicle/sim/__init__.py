@@ -2,12 +2,21 @@
 
 Public API: :class:`VehicleSimulator` (with :class:`SimSample`, :class:`GroundTruth`,
 :class:`ScenarioStatus`, :class:`RunState`), the loaders :func:`load_sim_config`,
-:func:`load_scenario`, and :func:`vehicle_urdf`.
+:func:`load_scenario`, and :func:`vehicle_urdf`. Imported on first use, so that reading the
+configuration (``sim.config``) does not load PyBullet.
 """
-from chugo_vehicle.sim.config import load_scenario, load_scenarios, load_sim_config
-from chugo_vehicle.sim.simulator import (GroundTruth, RunState, ScenarioStatus, SimSample,
-                                         VehicleSimulator)
-from chugo_vehicle.sim.urdf import vehicle_urdf
+import importlib
 
-__all__ = ['GroundTruth', 'RunState', 'ScenarioStatus', 'SimSample', 'VehicleSimulator',
-           'load_scenario', 'load_scenarios', 'load_sim_config', 'vehicle_urdf']
+_HOMES = {'GroundTruth': 'simulator', 'RunState': 'simulator', 'ScenarioStatus': 'simulator',
+          'SimSample': 'simulator', 'VehicleSimulator': 'simulator',
+          'load_scenario': 'config', 'load_scenarios': 'config', 'load_sim_config': 'config',
+          'vehicle_urdf': 'urdf'}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name):
+    """Import a public name from its module on first use (PEP 562)."""
+    if name not in _HOMES:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(f'{__name__}.{_HOMES[name]}'), name)

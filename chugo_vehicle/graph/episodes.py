@@ -1,0 +1,146 @@
+"""Episodes on a live graph: what one is, waiting for its end, crossing to the next one.
+
+The boundary between two episodes is explicit (docs/nodes.md, "Episodes on a live graph"):
+the recorder closes its bag, the driver and every control node (``~/reset``) forget the
+episode, the simulator gets the next episode's parameters, a recorder starts on the next
+bag, and ``/vehicle_sim/reset_episode`` starts it. One graph runs episodes that differ in
+scenario, heights, friction, profile and seed; the controller mode fixes the graph.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+import time
+
+from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.nodes._main import CONTROL_NODES
+
+#: The streams the live-graph boundary waits for the next recorder on (the control path).
+RECORDED_TOPICS = ('wheel_states', 'analog_inputs', 'passive_joint_states', 'body_tilt',
+                   'body_configuration', 'wheel_references', 'wheel_effort_commands',
+                   'sim/odom', 'sim/body_configuration', 'sim/wheel_ground_truth',
+                   'sim/scenario_status')
+#: The simulator's value of an override that keeps the scenario's or the profile's own.
+KEEP = -1.0
+
+
+class EpisodeRefused(ChugoError):
+    """The simulator refused an episode (its parameters, or the reset); the graph goes on."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode: the scenario and its overrides (``None``: the scenario's or profile's).
+
+    ``command``: the scenario's body twist (ẋ, ẏ, θ̇); ``bag``: where it is recorded.
+    """
+
+    scenario: str
+    seed: int
+    command: tuple
+    profile: str | None = None
+    height_m: float | None = None
+    angle_deg: float | None = None
+    mu_static: float | None = None
+    mu_kinetic: float | None = None
+    bag: Path | None = None
+
+    def sim_parameters(self) -> dict:
+        """Return every episode parameter of ``vehicle_sim`` for this episode.
+
+        All of them, the unused overrides at their "keep" value, so nothing of the previous
+        episode stays in effect.
+        """
+        def keep(value):
+            return KEEP if value is None else float(value)
+        out = {'scenario': self.scenario, 'seed': int(self.seed),
+               'step_height_m': keep(self.height_m if self.scenario == 'step' else None),
+               'slope_height_m': keep(self.height_m if self.scenario == 'slope' else None),
+               'slope_angle_deg': keep(self.angle_deg),
+               'wheel_mu_static': keep(self.mu_static),
+               'wheel_mu_kinetic': keep(self.mu_kinetic)}
+        if self.profile is not None:     # None: the node's own, never changed
+            out['profile'] = self.profile
+        return out
+
+
+def outcome(status: str | None) -> tuple[str, str]:
+    """Return (outcome, reason) of a scenario status text."""
+    if not status:
+        return 'error', 'no scenario status received'
+    head, _, reason = status.partition(':')
+    return head.strip(), reason.strip()
+
+
+def wait_until(predicate, driver, supervisor, timeout_s: float, why: str) -> None:
+    """Spin ``driver`` until ``predicate()``; ChugoError(``why``) on a timeout or a death."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if supervisor.exited():
+            raise ChugoError(f'{why}: exited {supervisor.exited()}')
+        if time.monotonic() > deadline:
+            raise ChugoError(why)
+        driver.spin(0.1)
+
+
+def wait_for_end(driver, supervisor, start: float, timeout_s: float,
+                 episode: str | None) -> None:
+    """Spin until the scenario status (of ``episode``, if given) reports an end."""
+    while True:
+        driver.spin(0.1)
+        current = episode is None or driver.values.get('episode', '0') == episode
+        result, _ = outcome(driver.status)
+        if current and driver.status is not None and result != 'running':
+            return
+        dead = supervisor.exited()
+        if dead:
+            if 'vehicle_sim' in dead and driver.status and result != 'running':
+                return
+            raise ChugoError(f'process(es) exited early: {dead}')
+        if time.monotonic() - start > timeout_s:
+            raise ChugoError(f'no scenario end within --timeout {timeout_s:g} s')
+
+
+def next_episode(driver, supervisor, episode: Episode, recorder_argv) -> None:
+    """Cross the boundary to ``episode`` (docs/nodes.md, "Episodes on a live graph").
+
+    The recorder (if ``recorder_argv``) closes its bag once the last answers have drained
+    into it; the driver, then every control node (``~/reset``) forget the episode; the
+    simulator gets the episode's parameters (:class:`EpisodeRefused` if it refuses one);
+    a new recorder starts on ``episode.bag``. The caller then waits for the graph and calls
+    ``/vehicle_sim/reset_episode``.
+    """
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+    if recorder_argv is not None:
+        # every topic the recorder reads must have it back before the next sample 0
+        before = {t: driver.subscribers(t) for t in RECORDED_TOPICS}
+        supervisor.stop(names=('bag_recorder',))
+        # the graph forgets the old recorder before the new one may count as matched
+        wait_until(lambda: all(driver.subscribers(t) < n for t, n in before.items()), driver,
+                   supervisor, 10.0, 'the stopped bag_recorder stays in the graph')
+    driver.new_episode(episode.command)
+    for name in CONTROL_NODES:
+        response = driver.call(Trigger, f'/{name}/reset', Trigger.Request())
+        if not response.success:
+            raise ChugoError(f'{name} did not reset: {response.message}')
+    request = SetParameters.Request(parameters=[
+        Parameter(name, value=value).to_parameter_msg()
+        for name, value in episode.sim_parameters().items()])
+    results = driver.call(SetParameters, '/vehicle_sim/set_parameters', request).results
+    refused = [r.reason for r in results if not r.successful]
+    if refused:
+        raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused[0]}')
+    if recorder_argv is not None:
+        supervisor.start('bag_recorder', recorder_argv + ['-p', f'output:={episode.bag}'])
+        wait_until(lambda: all(driver.subscribers(t) >= n for t, n in before.items()), driver,
+                   supervisor, 30.0, 'the next bag_recorder did not come up')
+
+
+def reset_episode(driver) -> None:
+    """Start the episode whose parameters are set (``/vehicle_sim/reset_episode``)."""
+    from std_srvs.srv import Trigger
+    response = driver.call(Trigger, '/vehicle_sim/reset_episode', Trigger.Request())
+    if not response.success:
+        raise EpisodeRefused(f'vehicle_sim refused the episode: {response.message}')
