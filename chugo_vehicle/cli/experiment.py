@@ -23,8 +23,8 @@ import time
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.eval import calibration, report
-from chugo_vehicle.eval.episode import (ENGINES, EpisodeResult, EpisodeSpec, run_episode,
-                                        run_many)
+from chugo_vehicle.eval.episode import (ENGINES, EpisodeResult, EpisodeSpec,
+                                        planned_recording, run_episode, run_many)
 from chugo_vehicle.eval.results import aggregate, machine, STEP_HEIGHT_M, step_limit
 
 #: Every controller mode the experiment accepts (DESIGN.md).
@@ -150,15 +150,16 @@ def run_planned(spec: EpisodeSpec, engine: str, kwargs: dict) -> EpisodeResult:
     so that a process pool can send it; an exception becomes an ``error`` result.
     """
     kwargs = dict(kwargs)
-    bags_dir = kwargs.pop('bags_dir', None)
-    record = kwargs.pop('record', ())
-    measure = kwargs.pop('measure_all', False) or spec.height_m is None
+    measure, keep = planned_recording(spec, kwargs.pop('bags_dir', None),
+                                      kwargs.pop('record', ()),
+                                      kwargs.pop('measure_all', False))
     start = time.monotonic()
     try:
-        if bags_dir is not None and spec.label() in record:
+        if keep is not None and engine != 'live':
             extra = {'env': kwargs['env']} if 'env' in kwargs else {}
-            return run_episode(spec, 'graph', record=Path(bags_dir) / spec.label(),
-                               measure=measure, **extra)
+            return run_episode(spec, 'graph', record=keep, measure=measure, **extra)
+        if keep is not None:
+            kwargs['record'] = keep
         return run_episode(spec, engine, measure=measure, **kwargs)
     except Exception as exc:     # noqa: B902 - a run's failure is reported, not raised
         return EpisodeResult(spec, 'error', f'{type(exc).__name__}: {exc}'.splitlines()[0],
@@ -224,7 +225,9 @@ def run(args) -> int:
     where = f'the Dask cluster {args.scheduler}' if args.scheduler else f'{args.jobs} at a time'
     print(f'chugo experiment: {len(specs)} runs, {where}, engine {args.engine}, '
           f'profile {args.profile} -> {out}', flush=True)
-    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned,
+    # the live engine plans its graphs itself (run_planned runs one spec per graph)
+    runner = None if args.engine == 'live' and not args.scheduler else run_planned
+    results = run_many(specs, args.engine, args.jobs, Progress(), runner,
                        scheduler=args.scheduler, bags_dir=str(out.resolve() / 'bags'),
                        record=record, measure_all=args.record_all)
     _write_runs(out, results)
@@ -249,8 +252,9 @@ def _calibrate(args, sel, out: Path) -> int:
     started = time.monotonic()
     print(f'chugo experiment --calibrate: {len(specs)} runs of fixed, {args.jobs} at a time',
           flush=True)
-    results = run_many(specs, args.engine, args.jobs, Progress(), run_planned,
-                       scheduler=args.scheduler)
+    runner = None if args.engine == 'live' and not args.scheduler else run_planned
+    results = run_many(specs, args.engine, args.jobs, Progress(), runner,
+                       scheduler=args.scheduler, measure_all=False)
     _write_runs(out, results)
     points = []
     for mu in sel['mu_grid']:

@@ -16,11 +16,12 @@ Engines return the same :class:`EpisodeResult`, so the statistics never know whi
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 import json
 import math
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -178,25 +179,58 @@ def _graph_result(spec: EpisodeSpec, summary: dict, wall: float, bag: Path | Non
     return result
 
 
-def run_live(specs: Sequence[EpisodeSpec], *, measure: bool = True, timeout_s: float = 600.0,
-             env: dict | None = None) -> list[EpisodeResult]:
-    """Run specs that differ only in their seed as episodes of one live graph.
+def planned_recording(spec: EpisodeSpec, bags_dir=None, record=(),
+                      measure_all: bool = False) -> tuple[bool, Path | None]:
+    """Return (measure, bag to keep) of one run of an experiment.
 
-    One ``chugo run --seeds`` (docs/nodes.md, "Episodes on a live graph"); each episode is
-    measured from its own bag as :func:`run_graph` measures it. ``wall_s`` of the first
-    episode includes the graph's start-up.
+    A run is measured when ``measure_all`` or it is at its cell's own obstacle; it is kept
+    as a bag under ``bags_dir`` when its label is in ``record``.
+    """
+    measure = measure_all or spec.height_m is None
+    keep = Path(bags_dir) / spec.label() if bags_dir is not None and spec.label() in record \
+        else None
+    return measure, keep
+
+
+def _number(value: float | None) -> float | None:
+    """Return ``value`` as the graph engine's command line passes it (4 decimals)."""
+    return None if value is None else float(f'{value:.4f}')
+
+
+def episode_entry(spec: EpisodeSpec) -> dict:
+    """Return the ``chugo run --episodes`` entry of ``spec`` (what :func:`run_argv` sets)."""
+    return {'scenario': spec.scenario, 'seed': spec.seed, 'profile': spec.profile,
+            'height': _number(spec.height_m), 'mu_static': _number(spec.mu_static),
+            'mu_kinetic': _number(spec.mu_kinetic)}
+
+
+def run_live(specs: Sequence[EpisodeSpec], *, measure=True, timeout_s: float = 600.0,
+             env: dict | None = None, bags: Sequence | None = None) -> list[EpisodeResult]:
+    """Run specs of one controller mode as the episodes of one live graph.
+
+    One ``chugo run --episodes`` (docs/nodes.md, "Episodes on a live graph"): the episodes
+    may differ in scenario, heights, friction, profile and seed. ``measure`` (one bool, or
+    one per spec): measure that episode from its bag as :func:`run_graph` does. ``bags``
+    (``None`` or a path or ``None`` per spec): keep that episode's bag there. ``wall_s`` of
+    the first episode includes the graph's start-up.
     """
     specs = list(specs)
     if len({_graph_key(s) for s in specs}) > 1:
-        raise ChugoError('run_live: the specs of one graph may differ in their seed only')
-    if len({s.seed for s in specs}) != len(specs):
-        raise ChugoError('run_live: every episode of one graph needs a seed of its own')
+        raise ChugoError('run_live: the specs of one graph must share the controller mode '
+                         "(and, in the traction mode, the floor's friction)")
+    flags = [measure] * len(specs) if isinstance(measure, bool) else list(measure)
+    keep = list(bags) if bags is not None else [None] * len(specs)
+    if len(flags) != len(specs) or len(keep) != len(specs):
+        raise ChugoError('run_live: one measure flag and one bag (or None) per spec')
+    recorded = any(flags) or any(k is not None for k in keep)
     with tempfile.TemporaryDirectory(prefix='chugo_live_') as tmp:
-        summary_path, bags = Path(tmp) / 'summary.json', Path(tmp) / 'bags'
+        summary_path, bag_root = Path(tmp) / 'summary.json', Path(tmp) / 'bags'
+        episodes = Path(tmp) / 'episodes.json'
+        episodes.write_text(json.dumps([episode_entry(s) for s in specs]))
         argv = [_chugo(), 'run', *run_argv(specs[0]), '--summary-json', str(summary_path),
-                '--seeds', ','.join(str(s.seed) for s in specs)]
-        if measure:
-            argv += ['--record', str(bags)]
+                '--episodes', str(episodes)]
+        if recorded:
+            argv += ['--record', str(bag_root)]
         start = time.monotonic()
         try:
             proc = subprocess.run(argv, capture_output=True, text=True,
@@ -214,15 +248,21 @@ def run_live(specs: Sequence[EpisodeSpec], *, measure: bool = True, timeout_s: f
             if not summary:
                 results.append(EpisodeResult(spec, 'error', reason, wall_s=wall))
                 continue
-            bag = bags / f'seed_{spec.seed}' if measure else None
+            bag = bag_root / f'episode_{index}' if recorded else None
+            kept = None
+            if keep[index] is not None and bag is not None and bag.is_dir():
+                shutil.move(str(bag), str(keep[index]))
+                bag, kept = Path(keep[index]), str(keep[index])
             results.append(_graph_result(spec, summary, float(summary.get('wall_s') or wall),
-                                         bag, None))
+                                         bag if flags[index] else None, kept))
         return results
 
 
 def _graph_key(spec: EpisodeSpec) -> tuple:
-    """Return what one live graph fixes: everything but the seed."""
-    return tuple(run_argv(replace(spec, seed=0)))
+    """Return what one live graph fixes: the controller mode (traction: its floor's μ)."""
+    if spec.controller == 'traction':   # μ̂ follows the profile's or the given friction
+        return spec.controller, spec.profile, spec.mu_static, spec.mu_kinetic
+    return (spec.controller,)
 
 
 def run_core(spec: EpisodeSpec, *, measure: bool = True, keep_topics: bool = False,
@@ -274,8 +314,8 @@ def run_episode(spec: EpisodeSpec, engine: str = 'graph', **kwargs) -> EpisodeRe
     if engine == 'core':
         return run_core(spec, **kwargs)
     if engine == 'live':
-        kwargs.pop('record', None)
-        return run_live([spec], **kwargs)[0]
+        record = kwargs.pop('record', None)
+        return run_live([spec], bags=[record], **kwargs)[0]
     raise ChugoError(f'unknown engine {engine!r}; expected one of {", ".join(ENGINES)}')
 
 
@@ -338,8 +378,7 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
         return results
     if engine == 'live':
         if custom_runner:
-            raise ChugoError('the live engine runs its batches itself (no runner): '
-                             'chugo experiment does not drive live graphs yet')
+            raise ChugoError('the live engine runs its graphs itself (no runner)')
         return _run_many_live(specs, jobs, finish, results, kwargs)
     if engine == 'graph':
         kwargs = dict(kwargs)
@@ -365,29 +404,33 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
 
 
 def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
-    """Run specs on at most ``jobs`` live graphs at a time, one per group of equal specs."""
+    """Run specs on at most ``jobs`` live graphs at a time.
+
+    The specs of one controller mode (:func:`_graph_key`) share graphs, the recorded ones
+    apart from the unrecorded ones (a recorder restarts at every episode boundary), each
+    group split into ``jobs`` batches of about equal size. ``bags_dir``, ``record`` and
+    ``measure_all`` in ``kwargs`` plan the runs as :func:`planned_recording` says.
+    """
+    kwargs = dict(kwargs)
+    planned = {k: kwargs.pop(k) for k in ('bags_dir', 'record', 'measure_all') if k in kwargs}
+    default_measure = kwargs.pop('measure', True)
+    plans = [planned_recording(s, **planned) if planned else (default_measure, None)
+             for s in specs]
     groups: dict[tuple, list[int]] = {}
     for index, spec in enumerate(specs):
-        groups.setdefault(_graph_key(spec), []).append(index)
+        measure, keep = plans[index]
+        groups.setdefault((_graph_key(spec), measure or keep is not None), []).append(index)
     batches = []
-    for indices in groups.values():     # each group split over the jobs, seeds kept apart
-        size = max(1, -(-len(indices) // jobs))
-        seen: list[list[int]] = []
-        for index in indices:
-            batch = next((b for b in seen if len(b) < size and
-                          all(specs[i].seed != specs[index].seed for i in b)), None)
-            if batch is None:
-                batch = []
-                seen.append(batch)
-            batch.append(index)
-        batches += seen
-    kwargs = dict(kwargs)
+    for indices in groups.values():
+        count = min(jobs, len(indices))
+        batches += [indices[k::count] for k in range(count)]
     if jobs > 1:
         kwargs.setdefault('env', _graph_env())
 
     def one(batch):
         try:
-            return run_live([specs[i] for i in batch], **kwargs)
+            return run_live([specs[i] for i in batch], measure=[plans[i][0] for i in batch],
+                            bags=[plans[i][1] for i in batch], **kwargs)
         except Exception as exc:     # noqa: B902 - a graph's failure is reported, not raised
             return [EpisodeResult(specs[i], 'error', f'{type(exc).__name__}: {exc}')
                     for i in batch]
