@@ -5,8 +5,10 @@
   stays usable.
 - every control node forgets the episode on ``~/reset``: a timeline the stamp policy would
   drop (a small step back) is accepted after it.
-- ``chugo run --seeds`` runs episodes on one graph; an episode run after a different one
-  records the same control streams, bit for bit, as the same episode on a fresh graph.
+- ``chugo run --episodes`` runs episodes on one graph; an episode run after a different one
+  (another height, a refused episode in between) records the same control streams, bit for
+  bit, as the same episode on a fresh graph.
+- ``chugo experiment --engine live`` gives the results of the core engine.
 """
 from __future__ import annotations
 
@@ -56,11 +58,16 @@ def test_reset_episode_refuses_an_unknown_scenario(ros_context, node_process):
         assert probe.set_parameters('vehicle_sim', {'scenario': 'nowhere'})[0].successful
         refused = _trigger(probe, '/vehicle_sim/reset_episode')
         assert not refused.success and 'nowhere' in refused.message, refused.message
+        # so is an unknown profile (the scenario named before is still the refused one)
+        assert probe.set_parameters('vehicle_sim', {'scenario': 'flat',
+                                                    'profile': 'moonlight'})[0].successful
+        refused = _trigger(probe, '/vehicle_sim/reset_episode')
+        assert not refused.success and 'moonlight' in refused.message, refused.message
         # the current episode goes on after the refusal
         count = len(wheels)
         assert probe.spin_until(lambda: len(wheels) > count + 10, 30.0)
-        assert probe.set_parameters('vehicle_sim', {'scenario': 'step', 'seed': 4})[0] \
-            .successful
+        assert all(r.successful for r in probe.set_parameters(
+            'vehicle_sim', {'scenario': 'step', 'profile': 'paper', 'seed': 4}))
         accepted = _trigger(probe, '/vehicle_sim/reset_episode')
         assert accepted.success, accepted.message
         # the new episode starts at stamp 0 again and says which episode it is
@@ -127,21 +134,30 @@ def _streams(bag):
 
 @pytest.mark.slow
 def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
-    common = ('step', '--controller', 'proposed', '--profile', 'climbing', '--height', '0.09',
-              '--timeout', '300')
-    live = _chugo_run(*common, '--seeds', '1,3', '--record', str(tmp_path / 'live'),
+    """Step 0.07 m seed 1, a refused episode, step (its own 0.09 m) seed 3 = a fresh seed 3."""
+    common = ('step', '--controller', 'proposed', '--profile', 'climbing', '--timeout', '300')
+    episodes = tmp_path / 'episodes.json'
+    # the middle one passes the command line's checks, the simulator refuses it (μk > μs)
+    episodes.write_text(json.dumps([{'seed': 1, 'height': 0.07},
+                                    {'scenario': 'flat', 'seed': 2, 'mu_kinetic': 5.0},
+                                    {'seed': 3}]))
+    live = _chugo_run(*common, '--episodes', str(episodes), '--record', str(tmp_path / 'live'),
                       '--summary-json', str(tmp_path / 'live.json'), tag='live')
     assert live.returncode == 0, live.stderr
     fresh = _chugo_run(*common, '--seed', '3', '--record', str(tmp_path / 'fresh'),
                        '--summary-json', str(tmp_path / 'fresh.json'), tag='fresh')
     assert fresh.returncode == 0, fresh.stderr
     summaries = json.loads((tmp_path / 'live.json').read_text())
-    assert [s['seed'] for s in summaries] == [1, 3]
-    assert [Path(s['bag']).name for s in summaries] == ['seed_1', 'seed_3']
-    assert live.stdout.count('\n') == 2 and 'Traceback' not in live.stderr
-    assert summaries[1]['t_s'] == json.loads((tmp_path / 'fresh.json').read_text())['t_s']
-    first, second = _streams(tmp_path / 'live' / 'seed_1'), _streams(tmp_path / 'live' /
-                                                                     'seed_3')
+    assert [(s['scenario'], s['seed']) for s in summaries] == \
+        [('step', 1), ('flat', 2), ('step', 3)]
+    assert summaries[1]['outcome'] == 'error' and 'refused' in summaries[1]['reason']
+    assert 'mu_kinetic' in summaries[1]['reason']
+    assert all(s['outcome'] != 'error' for s in summaries[::2]), summaries
+    assert [Path(s['bag']).name for s in summaries[::2]] == ['episode_0', 'episode_2']
+    assert live.stdout.count('\n') == 3 and 'Traceback' not in live.stderr
+    assert summaries[2]['t_s'] == json.loads((tmp_path / 'fresh.json').read_text())['t_s']
+    first = _streams(tmp_path / 'live' / 'episode_0')
+    second = _streams(tmp_path / 'live' / 'episode_2')
     again = _streams(tmp_path / 'fresh')
     for key in second:
         ours, theirs = second[key], again[key]
@@ -149,10 +165,77 @@ def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
         assert sorted(ours) == sorted(theirs), key
         unequal = [s for s in theirs if not np.array_equal(theirs[s], ours[s])]
         assert not unequal, f'{key} differs first at t = {min(unequal) / 1e9} s'
-    # the previous episode was a different one (another seed): the reset did something
+    # the first episode was a different one (another height and seed): the reset did something
     key = ('wheel_effort_commands', 'effort')
     shared = set(first[key]) & set(second[key])
     assert any(not np.array_equal(first[key][s], second[key][s]) for s in shared)
+
+
+def test_seeds_and_episodes_name_their_episodes_and_bags(tmp_path):
+    """--seeds: DIR/seed_<S>; --episodes: DIR/episode_<k>, each entry checked (no process)."""
+    from chugo_vehicle.cli import run as run_cli
+    from chugo_vehicle.eval.pipeline import run_args
+    args = run_args(['step', '--seeds', '1,3', '--record', str(tmp_path / 'a')])
+    assert [a.seed for a in args.episode_args] == [1, 3]
+    bags = [p.name for p in (e.bag for e in run_cli._episodes(args, run_cli._scenarios()))]
+    assert bags == ['seed_1', 'seed_3']
+    episodes = tmp_path / 'episodes.json'
+    episodes.write_text(json.dumps([{'scenario': 'flat'}, {'height': 0.1, 'seed': 2}]))
+    args = run_args(['step', '--episodes', str(episodes), '--record', str(tmp_path / 'b')])
+    built = run_cli._episodes(args, run_cli._scenarios())
+    assert [(e.scenario, e.seed, e.height_m, e.bag.name) for e in built] == \
+        [('flat', 0, None, 'episode_0'), ('step', 2, 0.1, 'episode_1')]
+    assert built[1].sim_parameters()['step_height_m'] == 0.1
+    assert built[0].sim_parameters()['step_height_m'] == -1.0   # no height of the last one
+
+
+@pytest.mark.parametrize('entries, message', [
+    ([{'scenario': 'moon'}], "entry 0: unknown scenario 'moon'"),
+    ([{'seed': 1}, {'scenario': 'flat', 'height': 0.1}], 'entry 1: --height applies'),
+    ([{'profile': 'nowhere'}], "entry 0: unknown --profile 'nowhere'"),
+    ([{'seed': 'one'}], 'entry 0: seed must be an integer'),
+    ([{'speed': 2}], 'entry 0: unknown key(s) speed'),
+    ({'seed': 1}, 'expected a non-empty JSON list'),
+])
+def test_bad_episodes_give_one_line_before_any_process_starts(tmp_path, entries, message):
+    episodes = tmp_path / 'episodes.json'
+    episodes.write_text(json.dumps(entries))
+    proc = _chugo_run('step', '--episodes', str(episodes), tag='bad')
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 1 and len(lines) == 1 and message in lines[0], proc.stderr
+
+
+@pytest.mark.slow
+def test_a_live_experiment_gives_the_core_engines_results(tmp_path):
+    """Flat and step x 2 seeds on two live graphs at once = the same plan on the core engine.
+
+    Each graph runs a flat then a step episode (another scenario after the reset).
+    """
+    def experiment(engine):
+        argv = [str(Path(sys.prefix) / 'bin' / 'chugo'), 'experiment', '--runs-dir',
+                str(tmp_path), '--name', engine, '--scenarios', 'flat,step', '--modes',
+                'proposed', '--runs', '2', '--no-sweep', '--profile', 'climbing', '--jobs',
+                '2', '--engine', engine]
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=900,
+                              env=dict(os.environ, CHUGO_TEST_GRAPH_TAG='experiment'))
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        doc = json.loads((tmp_path / engine / 'results.json').read_text())
+        runs = [json.loads(line) for line in
+                (tmp_path / engine / 'runs.jsonl').read_text().splitlines()]
+        for key in ('date', 'engine', 'name', 'wall_s'):
+            doc.pop(key)
+        return doc, runs
+
+    live, live_runs = experiment('live')
+    core, core_runs = experiment('core')
+    assert live == core
+    assert len(live_runs) == 4 and all(r['outcome'] != 'error' for r in live_runs)
+    for a, b in zip(live_runs, core_runs):
+        assert (a['spec'], a['outcome'], a['t_end_s'], a['slip'], a['disturbance']) == \
+            (b['spec'], b['outcome'], b['t_end_s'], b['slip'], b['disturbance'])
+    # the first seed of each cell is kept as a bag by both
+    assert sorted(p.name for p in (tmp_path / 'live' / 'bags').iterdir()) == \
+        ['flat_proposed_s0', 'step_proposed_s0']
 
 
 @pytest.mark.slow

@@ -130,12 +130,12 @@ def next_episode(driver, supervisor, episode: Episode, recorder_argv) -> None:
         for name, value in episode.sim_parameters().items()])
     results = driver.call(SetParameters, '/vehicle_sim/set_parameters', request).results
     refused = [r.reason for r in results if not r.successful]
-    if refused:
-        raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused[0]}')
-    if recorder_argv is not None:
+    if recorder_argv is not None:    # also after a refusal: the graph stays as it was
         supervisor.start('bag_recorder', recorder_argv + ['-p', f'output:={episode.bag}'])
         wait_until(lambda: all(driver.subscribers(t) >= n for t, n in before.items()), driver,
                    supervisor, 30.0, 'the next bag_recorder did not come up')
+    if refused:
+        raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused[0]}')
 
 
 def reset_episode(driver) -> None:
