@@ -72,7 +72,8 @@ def add_parser(subparsers) -> None:
                         help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py; '
                         f"default {DEFAULT_ENGINE}: the nodes' classes in-process, recorded "
                         "streams equal to the graph's bit for bit; the first seed of every "
-                        'cell still runs through the node graph and is recorded)')
+                        'cell still runs through the node graph and is recorded; live: one '
+                        'node graph per controller mode and job runs many episodes)')
     parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                         help='send the runs to this Dask scheduler (README, "Sweeps on a '
                         'Dask cluster"); --runs-dir must then be a path every worker shares')

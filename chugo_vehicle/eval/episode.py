@@ -9,6 +9,8 @@ This is the unit every table cell, ratio and step-limit point is built from
   nodes' ROS-free classes in the graph's lockstep order, no processes, no DDS, no bag; the
   streams it keeps are turned into the same series by the bag reader's own alignment.
   ``test/test_episode_engines.py`` checks that both engines record the same control streams.
+- ``live``: the node graph as ``graph``, but one graph runs many episodes
+  (``chugo run --episodes``; :func:`run_live`): the specs of one controller mode share it.
 
 :func:`run_many` runs a list of episodes on ``jobs`` workers, results in the list's order.
 
@@ -344,13 +346,14 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
     ``core``: a pool of ``jobs`` spawned worker processes (also for 1 job, so that a run
     that crashes its interpreter takes no other result with it).
     ``graph``: ``jobs`` concurrent ``chugo run`` processes, each reserving a ROS domain of its
-    own (``CHUGO_DOMAIN_ID`` is not passed on). ``live``: the specs that differ only in
-    their seed share live graphs, at most ``jobs`` at a time (:func:`run_live`; no
-    ``runner``). A run that raises, or whose worker process
-    dies, is an ``error`` result with the reason; a died worker's other runs are retried
-    once, each in a worker of its own. ``progress(done, total, failures, result)`` is called
-    in this process after every run. ``runner(spec, engine, kwargs)`` replaces the runner
-    (a module-level function, for tests).
+    own (``CHUGO_DOMAIN_ID`` is not passed on). ``live``: the specs of one controller mode
+    share live graphs, at most ``jobs`` at a time (:func:`_run_many_live`; no ``runner``;
+    ``bags_dir``, ``record``, ``measure_all`` as ``chugo experiment`` plans them). A run
+    that raises, or whose worker process dies, is an ``error`` result with the reason; a
+    died worker's other runs are retried once, each in a worker of its own.
+    ``progress(done, total, failures, result)`` is called in this process after every run.
+    ``runner(spec, engine, kwargs)`` replaces the runner (a module-level function, for
+    tests).
 
     ``scheduler`` (``tcp://HOST:PORT``): the runs go to that Dask cluster instead, one task
     per run (:func:`_run_dask`); ``jobs`` is then ignored (the workers' threads decide).
