@@ -61,3 +61,34 @@ def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkey
     for g, c in zip(graph, core):
         assert g.outcome == c.outcome == 'success', (g.reason, c.reason)
         assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance)
+
+
+def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):
+    """``run_many(..., 'live')`` as chugo experiment calls it: modes, recording and jobs.
+
+    A graph holds one controller mode; recorded and unrecorded runs go to separate graphs;
+    each group is split into at most ``jobs`` batches; the kept bags and measure flags are
+    the experiment's plan (the cell runs measured, the first seed's bag kept).
+    """
+    import chugo_vehicle.eval.episode as episode
+    graphs = []
+
+    def fake_live(specs, *, measure, bags, **kwargs):
+        graphs.append((specs, measure, bags))
+        return [EpisodeResult(s, 'success', t_end_s=float(s.seed)) for s in specs]
+
+    monkeypatch.setattr(episode, 'run_live', fake_live)
+    from chugo_vehicle.cli.experiment import plan
+    specs = plan(['flat', 'step'], ['fixed', 'proposed'], ['proposed'], [0.08, 0.09],
+                 profile='p', runs=2, seed=0)
+    record = {s.label() for s in specs if s.height_m is None and s.seed == 0}
+    results = run_many(specs, 'live', jobs=2, bags_dir=str(tmp_path), record=record,
+                       measure_all=False)
+    assert [r.spec for r in results] == specs and all(r.success for r in results)
+    assert sorted(len(g[0]) for g in graphs) == [1, 1, 2, 2, 2, 2]
+    for batch, measure, bags in graphs:
+        assert len({s.controller for s in batch}) == 1
+        assert measure == [s.height_m is None for s in batch]
+        assert len(set(measure)) == 1                     # recorded apart from unrecorded
+        assert bags == [tmp_path / s.label() if s.label() in record else None for s in batch]
+    assert sum(len(g[0]) for g in graphs) == len(specs) == 10
