@@ -24,19 +24,15 @@ import time
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import MODEL_NAMES
-from chugo_vehicle.core.params import run_overrides
-from chugo_vehicle.graph.driver import CMD_VEL_SIM_PERIOD_NS, GraphDriver, StopRun
+from chugo_vehicle.graph.commands import control_argv, default_profile, sim_argv, traction_mu
+from chugo_vehicle.graph.driver import GraphDriver, StopRun
 from chugo_vehicle.graph.episodes import (Episode, EpisodeRefused, next_episode, outcome,
                                           reset_episode, wait_for_end, wait_until)
 from chugo_vehicle.graph.supervisor import executable, graph_domain_id, Supervisor
 from chugo_vehicle.nodes._main import CONTROL_NODES, StopRequest
-from chugo_vehicle.paths import config_path
-
-__all__ = ['add_parser', 'CMD_VEL_SIM_PERIOD_NS', 'run', 'traction_mu']
 
 CONTROLLERS = MODEL_NAMES
 INTERFACES = ('native', 'ros2_control')
-ROS2_CONTROL_COMMANDS = 'effort_controller/commands'
 #: What an entry of ``--episodes FILE`` may set (the rest comes from the command line).
 EPISODE_KEYS = ('scenario', 'seed', 'height', 'angle', 'profile', 'mu_static', 'mu_kinetic')
 
@@ -213,12 +209,6 @@ def _profiles() -> tuple:
     return profile_names()
 
 
-def _default_profile() -> str:
-    """Return the profile vehicle_sim runs without a ``profile`` parameter."""
-    from chugo_vehicle.sim.node_params import PARAMETERS
-    return PARAMETERS['profile'][0]
-
-
 def _check_record_dir(path: Path) -> None:
     """Refuse a --record target the recorder could not create, before any process starts."""
     if path.exists():
@@ -242,82 +232,10 @@ def _scenarios() -> dict:
     return {name: scenario.command for name, scenario in load_scenarios().items()}
 
 
-def _param_text(value) -> str:
-    """Return a parameter value as a ``--ros-args -p`` text (YAML: true, 0.5, name)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    return repr(value) if isinstance(value, float) else str(value)
-
-
-def traction_mu(args) -> float | None:
-    """Return the traction mode's μ̂: ``--traction-mu``, else the simulated floor's μs.
-
-    The operator of a real robot sets it for the floor; in simulation the floor is the
-    profile (with ``--mu-static``), without the seed's perturbation. ``None`` for the
-    other modes (controller.yaml's value stands).
-    """
-    if args.controller != 'traction':
-        return None
-    if args.traction_mu is not None:
-        return args.traction_mu
-    from chugo_vehicle.sim.config import load_sim_config
-    return load_sim_config(profile=args.profile or _default_profile(),
-                           mu_static=args.mu_static,
-                           mu_kinetic=args.mu_kinetic).wheel_mu_static
-
-
-def _node_args(params_file: Path, *overrides: str) -> list[str]:
-    argv = ['--ros-args', '--params-file', str(params_file)]
-    for item in overrides:
-        argv += ['-p', item]
-    return argv
-
-
-def _control_args(args, name: str) -> list[str]:
-    """Return the command line of the control node ``name`` for ``args``."""
-    overrides = ['use_sim_time:=true'] + [
-        f'{key}:={_param_text(value)}' for key, value in run_overrides(
-            name, args.controller, stamped_cmd_vel=not args.no_cmd_vel,
-            realtime=args.realtime, traction_mu=traction_mu(args)).items()]
-    if args.interface == 'ros2_control' and name == 'sensor_bridge':
-        overrides.append('interface:=ros2_control')
-    if args.interface == 'ros2_control' and name == 'traction_controller':
-        overrides.append(f'effort_array_topic:={ROS2_CONTROL_COMMANDS}')
-    return _node_args(config_path('controller.yaml'), *overrides)
-
-
-def _sim_args(args) -> list[str]:
-    """Return vehicle_sim's command line for ``args`` (its first episode, with ``--seeds``)."""
-    overrides = [f'scenario:={args.scenario}', f'seed:={args.seed}',
-                 f'mode:={"realtime" if args.realtime else "lockstep"}',
-                 f'exit_on_end:={"false" if _live(args) else "true"}']
-    if args.profile:
-        overrides.append(f'profile:={args.profile}')
-    if args.height is not None:
-        key = 'slope_height_m' if args.scenario == 'slope' else 'step_height_m'
-        overrides.append(f'{key}:={args.height!r}')
-    if args.angle is not None:
-        overrides.append(f'slope_angle_deg:={args.angle!r}')
-    if args.mu_static is not None:
-        overrides.append(f'wheel_mu_static:={args.mu_static!r}')
-    if args.mu_kinetic is not None:
-        overrides.append(f'wheel_mu_kinetic:={args.mu_kinetic!r}')
-    if args.interface == 'ros2_control':
-        overrides += ['interface:=ros2_control', f'command_topic:={ROS2_CONTROL_COMMANDS}']
-    if not args.no_cmd_vel:  # lockstep waits for our driver's stamped commands too
-        overrides.append(f'lockstep_cmd_period_s:={CMD_VEL_SIM_PERIOD_NS / 1e9!r}')
-    # config/sim.yaml also holds the non-ROS `simulator:` section rcl cannot parse; the node
-    # reads that file itself, so only overrides go on its command line.
-    argv = ['--ros-args']
-    for item in overrides:
-        argv += ['-p', item]
-    return argv
-
-
 def _episodes(args, scenarios) -> list[Episode]:
     """Return the episodes of this run (one, without ``--seeds`` / ``--episodes``)."""
     named = [a.profile for a in args.episode_args]
-    default = _default_profile() if len(named) > 1 and None in named else None
+    default = default_profile() if len(named) > 1 and None in named else None
     out = []
     for index, a in enumerate(args.episode_args):
         bag = None
@@ -361,7 +279,7 @@ def run(args) -> int:
         driver = GraphDriver(domain, episodes[0].command, not args.no_cmd_vel,
                              args.heading_gain, stop)
         for name in CONTROL_NODES:
-            graph.start(name, _control_args(args, name))
+            graph.start(name, control_argv(args, name))
         listeners = 2          # body_estimator and traction_controller on wheel_states
         ros2_control = args.interface == 'ros2_control'
         # what the simulator publishes: read by the bridge (and the recorder) natively, by
@@ -392,7 +310,7 @@ def run(args) -> int:
         wait_for_graph()
         # analog_inputs: the sensor bridge and the recorder, so that no run starts before
         # both are matched; sim/odom and ground truth: this run's driver
-        graph.start('vehicle_sim', _sim_args(first) + [
+        graph.start('vehicle_sim', sim_argv(first, live) + [
             '-p', f'min_subscribers:={1 if ros2_control else listeners}',
             '-p', f'min_analog_subscribers:={1 if ros2_control else listeners - 1}',
             '-p', f'min_truth_subscribers:={listeners - 1}'])

@@ -167,10 +167,10 @@ def run_args(argv: list[str]) -> argparse.Namespace:
 
 def build_simulator(args: argparse.Namespace):
     """Return the simulator ``chugo run`` would start for ``args`` (same node parameters)."""
-    from chugo_vehicle.cli.run import _sim_args
+    from chugo_vehicle.graph.commands import sim_argv
     from chugo_vehicle.sim import node_params as vehicle_sim   # ROS-free
     raw = {name: spec[0] for name, spec in vehicle_sim.PARAMETERS.items()}
-    argv = _sim_args(args)
+    argv = sim_argv(args)
     for flag, item in zip(argv[1::2], argv[2::2]):
         if flag != '-p' or ':=' not in item:
             continue
@@ -189,7 +189,9 @@ def run_pipeline(argv: list[str], *, controller_yaml: str | Path | None = None,
     :param timeout_s: wall-time limit [s]; beyond it :class:`ChugoError` is raised.
     """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
-    from chugo_vehicle.cli.run import _scenarios, CMD_VEL_SIM_PERIOD_NS, traction_mu
+    from chugo_vehicle.cli.run import _scenarios
+    from chugo_vehicle.graph.commands import traction_mu
+    from chugo_vehicle.graph.driver import CMD_VEL_SIM_PERIOD_NS
     args = run_args(argv)
     if args.realtime or args.no_cmd_vel or getattr(args, 'interface', 'native') != 'native' \
             or getattr(args, 'video', None):
