@@ -24,12 +24,11 @@ import time
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import MODEL_NAMES
-from chugo_vehicle.graph.commands import control_argv, default_profile, sim_argv, traction_mu
-from chugo_vehicle.graph.driver import GraphDriver, StopRun
-from chugo_vehicle.graph.episodes import (Episode, EpisodeRefused, next_episode, outcome,
-                                          reset_episode, wait_for_end, wait_until)
-from chugo_vehicle.graph.supervisor import executable, graph_domain_id, Supervisor
-from chugo_vehicle.nodes._main import CONTROL_NODES, StopRequest
+from chugo_vehicle.graph.commands import default_profile, traction_mu
+from chugo_vehicle.graph.driver import StopRun
+from chugo_vehicle.graph.episodes import Episode, EpisodeGraph, EpisodeRefused
+from chugo_vehicle.graph.supervisor import graph_domain_id
+from chugo_vehicle.nodes._main import StopRequest
 
 CONTROLLERS = MODEL_NAMES
 INTERFACES = ('native', 'ros2_control')
@@ -256,14 +255,11 @@ def run(args) -> int:
         video_tmp = tempfile.TemporaryDirectory(prefix='chugo_video_bag_')
         args.record = str(Path(video_tmp.name) / 'bag')
     episodes = _episodes(args, scenarios)
-    first = args.episode_args[0]
     domain = graph_domain_id()
-    graph = Supervisor(domain, output='inherit' if args.verbose else None)
-    os.environ.update({k: graph.env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                                 'ROS_DOMAIN_ID', 'AMENT_PREFIX_PATH')})
-    driver = None
-    start = time.monotonic()
     stop = StopRequest()  # SIGINT / SIGTERM → a flag the spin loop turns into StopRun
+    graph = EpisodeGraph(args, domain, stop)
+    os.environ.update({k: graph.supervisor.env[k] for k in (
+        'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'AMENT_PREFIX_PATH')})
     stop.install()
     summaries = []
 
@@ -272,67 +268,35 @@ def run(args) -> int:
                 'seed': episode.seed, 'interface': args.interface, 'domain_id': domain,
                 'profile': episode.profile}
 
-    summary = fresh_summary(first)
-    recorder = None
+    summary = fresh_summary(episodes[0])
     code = 0
     try:
-        driver = GraphDriver(domain, episodes[0].command, not args.no_cmd_vel,
-                             args.heading_gain, stop)
-        for name in CONTROL_NODES:
-            graph.start(name, control_argv(args, name))
-        listeners = 2          # body_estimator and traction_controller on wheel_states
-        ros2_control = args.interface == 'ros2_control'
-        # what the simulator publishes: read by the bridge (and the recorder) natively, by
-        # the bridge alone in ros2_control mode (which republishes wheel_states)
-        raw_topic = 'joint_states' if ros2_control else 'analog_inputs'
-        if args.record:
-            if executable('bag_recorder') is None:
-                print('chugo run: warning: bag_recorder is not installed; not recording',
-                      file=sys.stderr)
-                episodes = [dataclasses.replace(e, bag=None) for e in episodes]
-            else:
-                recorder = ['--ros-args', '-p', 'use_sim_time:=true']
-                graph.start('bag_recorder', recorder + ['-p', f'output:={episodes[0].bag}'])
-                listeners += 1     # nothing the simulator publishes may go unrecorded
-
-        def wait_for_graph():
-            # The simulator publishes its first sample at start-up: bring the graph up first.
-            wait_until(lambda: driver.subscribers('wheel_states') >= listeners
-                       and driver.subscribers(raw_topic) >= 1
-                       and driver.subscribers('body_configuration') >= 1
-                       and driver.subscribers('wheel_references') >= 1
-                       # matched TwistStamped readers: the reference generator, and the
-                       # recorder once it has switched from the contract's Twist to ours
-                       and (args.no_cmd_vel or driver.cmd_matched() >= listeners - 1),
-                       driver, graph, 30.0, 'the control nodes did not come up')
-            driver.spin(0.5)
-
-        wait_for_graph()
-        # analog_inputs: the sensor bridge and the recorder, so that no run starts before
-        # both are matched; sim/odom and ground truth: this run's driver
-        graph.start('vehicle_sim', sim_argv(first, live) + [
-            '-p', f'min_subscribers:={1 if ros2_control else listeners}',
-            '-p', f'min_analog_subscribers:={1 if ros2_control else listeners - 1}',
-            '-p', f'min_truth_subscribers:={listeners - 1}'])
+        if not graph.bring_up(args.episode_args[0], episodes[0], live):
+            episodes = [dataclasses.replace(e, bag=None) for e in episodes]
+        accepted = 0           # the simulator's number of the current episode
         for index, episode in enumerate(episodes):
-            episode_start = start
+            episode_start = graph.started
             if index > 0:
                 summaries.append(summary)
                 summary = fresh_summary(episode)
                 episode_start = time.monotonic()
                 try:
-                    next_episode(driver, graph, episode, recorder)
-                    wait_for_graph()
-                    reset_episode(driver)
+                    graph.begin(episode)
                 except EpisodeRefused as exc:
                     # the graph stays usable: this episode is an error, the next one runs
                     summary.update(outcome='error', reason=f'episode {index}: {exc}',
-                                   refused=True, wall_s=round(time.monotonic() - episode_start, 3))
+                                   refused=True,
+                                   wall_s=round(time.monotonic() - episode_start, 3))
                     _print_summary(args, summary)
                     continue
-            _run_episode(args, driver, graph, episode, summary, start, episode_start,
-                         str(_accepted(summaries, index)) if live else None)
+                accepted += 1
+            summary.update(graph.finish(episode, str(accepted) if live else None,
+                                        episode_start))
+            if summary.get('profile') is None:
+                summary['profile'] = episode.profile
             if live:
+                if episode.bag is not None:
+                    summary['bag'] = str(episode.bag)
                 _print_summary(args, summary)
     except (KeyboardInterrupt, StopRun):
         summary.update(outcome='interrupted', reason='interrupted')
@@ -344,12 +308,10 @@ def run(args) -> int:
         # the children are stopped in order (SIGINT, SIGKILL after 8 s): not interruptible
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        tails = {n: tail for n, (_, tail) in graph.stop().items()}
-        if driver is not None:
-            driver.close()
+        tails = graph.close()
         stop.restore()
     if not live:
-        summary['wall_s'] = round(time.monotonic() - start, 3)
+        summary['wall_s'] = round(time.monotonic() - graph.started, 3)
         if args.video and code == 0:
             summary['video'] = _render_video(args)
         if video_tmp is not None:
@@ -371,29 +333,6 @@ def run(args) -> int:
     if not live:
         _print_summary(args, summary)
     return 0
-
-
-def _accepted(summaries, index: int) -> int:
-    """Return the simulator's episode number of episode ``index`` (refused ones skipped)."""
-    return index - sum(1 for s in summaries if s.get('refused'))
-
-
-def _run_episode(args, driver, graph, episode, summary, start, episode_start, number):
-    """Wait for the end of the current episode; fill ``summary`` from its status."""
-    wait_for_end(driver, graph, start, args.timeout, number)
-    if episode.bag is not None:
-        driver.spin(0.3)   # the last sample's answers reach the bag before it closes
-    result, reason = outcome(driver.status)
-    summary.update(outcome=result, reason=reason, status=driver.status,
-                   **{k: driver.values.get(k) for k in
-                      ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
-                       'rejected_commands', 'profile', 'wheel_mu', 'steps')})
-    if summary.get('profile') is None:
-        summary['profile'] = episode.profile
-    summary['alpha_error'] = driver.alpha_error_summary()
-    summary['wall_s'] = round(time.monotonic() - episode_start, 3)
-    if episode.bag is not None and _live(args):
-        summary['bag'] = str(episode.bag)
 
 
 def _print_summary(args, summary) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+import sys
 import time
 
 from chugo_vehicle.core.errors import ChugoError
@@ -144,3 +145,100 @@ def reset_episode(driver) -> None:
     response = driver.call(Trigger, '/vehicle_sim/reset_episode', Trigger.Request())
     if not response.success:
         raise EpisodeRefused(f'vehicle_sim refused the episode: {response.message}')
+
+
+class EpisodeGraph:
+    """One ``chugo run`` graph: the control nodes, a recorder, the simulator and the driver.
+
+    ``args``: the ``chugo run`` namespace (controller, interface, timing, ``--record``,
+    ``--no-cmd-vel``, ``--heading-gain``, ``--verbose``, ``--timeout``); ``stop``: the
+    :class:`~chugo_vehicle.nodes._main.StopRequest` the driver's spin loop obeys.
+    """
+
+    def __init__(self, args, domain_id: int, stop):
+        from chugo_vehicle.graph.supervisor import Supervisor
+        self.args = args
+        self.supervisor = Supervisor(domain_id, output='inherit' if args.verbose else None)
+        self.stop_request = stop
+        self.driver = None
+        self.recorder = None     # the recorder's command line while it records
+        self.listeners = 2       # body_estimator and traction_controller on wheel_states
+        self.started = time.monotonic()
+
+    def bring_up(self, first, episode: Episode, live: bool) -> bool:
+        """Start the nodes for ``first`` (the first episode's namespace); return recording.
+
+        The control nodes and the recorder first, then (once they are matched) the
+        simulator, which publishes its first sample at start-up.
+        """
+        from chugo_vehicle.graph.commands import control_argv, sim_argv
+        from chugo_vehicle.graph.driver import GraphDriver
+        from chugo_vehicle.graph.supervisor import executable
+        args = self.args
+        self.driver = GraphDriver(self.supervisor.domain_id, episode.command,
+                                  not args.no_cmd_vel, args.heading_gain, self.stop_request)
+        for name in CONTROL_NODES:
+            self.supervisor.start(name, control_argv(args, name))
+        if episode.bag is not None:
+            if executable('bag_recorder') is None:
+                print('chugo run: warning: bag_recorder is not installed; not recording',
+                      file=sys.stderr)
+            else:
+                self.recorder = ['--ros-args', '-p', 'use_sim_time:=true']
+                self.supervisor.start('bag_recorder',
+                                      self.recorder + ['-p', f'output:={episode.bag}'])
+                self.listeners += 1     # nothing the simulator publishes may go unrecorded
+        self.wait_for_graph()
+        ros2_control = args.interface == 'ros2_control'
+        n = self.listeners
+        # analog_inputs: the sensor bridge and the recorder, so that no run starts before
+        # both are matched; sim/odom and ground truth: this run's driver
+        self.supervisor.start('vehicle_sim', sim_argv(first, live) + [
+            '-p', f'min_subscribers:={1 if ros2_control else n}',
+            '-p', f'min_analog_subscribers:={1 if ros2_control else n - 1}',
+            '-p', f'min_truth_subscribers:={n - 1}'])
+        return self.recorder is not None
+
+    def wait_for_graph(self) -> None:
+        """Wait until every reader of the simulator's first sample is matched."""
+        driver, n = self.driver, self.listeners
+        # what the simulator publishes: read by the bridge (and the recorder) natively, by
+        # the bridge alone in ros2_control mode (which republishes wheel_states)
+        raw_topic = 'joint_states' if self.args.interface == 'ros2_control' else 'analog_inputs'
+        wait_until(lambda: driver.subscribers('wheel_states') >= n
+                   and driver.subscribers(raw_topic) >= 1
+                   and driver.subscribers('body_configuration') >= 1
+                   and driver.subscribers('wheel_references') >= 1
+                   # matched TwistStamped readers: the reference generator, and the
+                   # recorder once it has switched from the contract's Twist to ours
+                   and (self.args.no_cmd_vel or driver.cmd_matched() >= n - 1),
+                   driver, self.supervisor, 30.0, 'the control nodes did not come up')
+        driver.spin(0.5)
+
+    def begin(self, episode: Episode) -> None:
+        """Cross to ``episode`` and start it (:class:`EpisodeRefused`: the graph goes on)."""
+        next_episode(self.driver, self.supervisor, episode, self.recorder)
+        self.wait_for_graph()
+        reset_episode(self.driver)
+
+    def finish(self, episode: Episode, number: str | None, episode_start: float) -> dict:
+        """Wait for the end of the current episode (``number``); return its results."""
+        driver = self.driver
+        wait_for_end(driver, self.supervisor, self.started, self.args.timeout, number)
+        if self.recorder is not None:
+            driver.spin(0.3)   # the last sample's answers reach the bag before it closes
+        result, reason = outcome(driver.status)
+        out = {'outcome': result, 'reason': reason, 'status': driver.status,
+               **{k: driver.values.get(k) for k in
+                  ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
+                   'rejected_commands', 'profile', 'wheel_mu', 'steps')}}
+        out['alpha_error'] = driver.alpha_error_summary()
+        out['wall_s'] = round(time.monotonic() - episode_start, 3)
+        return out
+
+    def close(self) -> dict:
+        """Stop every process, close the driver; return name → the last lines it wrote."""
+        tails = {n: tail for n, (_, tail) in self.supervisor.stop().items()}
+        if self.driver is not None:
+            self.driver.close()
+        return tails
