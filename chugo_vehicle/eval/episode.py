@@ -483,7 +483,7 @@ def dask_task(runner: Callable, spec: EpisodeSpec, engine: str, kwargs: dict) ->
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     kwargs = dict(kwargs)
     kwargs.pop('env', None)
-    if engine == 'graph':
+    if engine in ('graph', 'live'):
         kwargs['env'] = _graph_env()
     return runner(spec, engine, kwargs)
 
