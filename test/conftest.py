@@ -63,7 +63,8 @@ class NodeProcess:
     """A node executable in a subprocess that is always stopped (SIGINT, then SIGKILL)."""
 
     def __init__(self, name: str, *args: str, env: dict | None = None):
-        run_env = dict(os.environ)
+        from chugo_vehicle.nodes._main import PARENT_PID_ENV
+        run_env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})  # dies with pytest
         run_env.update(env or {})
         self.name = name
         self.proc = subprocess.Popen([executable(name), *args], env=run_env,
