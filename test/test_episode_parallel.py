@@ -71,17 +71,29 @@ def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):
     the experiment's plan (the cell runs measured, the first seed's bag kept).
     """
     import chugo_vehicle.eval.episode as episode
-    graphs = []
+    graphs, dies = [], {'at': 3}
 
-    def fake_live(specs, *, measure, bags, **kwargs):
+    def fake_live(specs, *, measure, bags, on_result, **kwargs):
         graphs.append((specs, measure, bags))
-        return [EpisodeResult(s, 'success', t_end_s=float(s.seed)) for s in specs]
+        for index, s in enumerate(specs):    # each as it ends; one graph dies early
+            if len(graphs) == dies['at'] and index == 1:
+                raise RuntimeError('graph died')
+            on_result(index, EpisodeResult(s, 'success', t_end_s=float(s.seed)))
 
     monkeypatch.setattr(episode, 'run_live', fake_live)
     from chugo_vehicle.cli.experiment import plan
     specs = plan(['flat', 'step'], ['fixed', 'proposed'], ['proposed'], [0.08, 0.09],
                  profile='p', runs=2, seed=0)
     record = {s.label() for s in specs if s.height_m is None and s.seed == 0}
+    seen = []
+    results = run_many(specs, 'live', jobs=1, bags_dir=str(tmp_path), record=record,
+                       measure_all=False, progress=lambda done, *_: seen.append(done))
+    assert [r.spec for r in results] == specs and seen == list(range(1, len(specs) + 1))
+    # the episode the dead graph did not finish is an error with the reason, none is lost
+    errors = [r for r in results if not r.success]
+    assert len(errors) == 1 and 'graph died' in errors[0].reason
+    graphs.clear()
+    dies['at'] = None
     results = run_many(specs, 'live', jobs=2, bags_dir=str(tmp_path), record=record,
                        measure_all=False)
     assert [r.spec for r in results] == specs and all(r.success for r in results)

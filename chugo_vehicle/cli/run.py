@@ -287,7 +287,7 @@ def run(args) -> int:
                     summary.update(outcome='error', reason=f'episode {index}: {exc}',
                                    refused=True,
                                    wall_s=round(time.monotonic() - episode_start, 3))
-                    _print_summary(args, summary)
+                    _episode_done(args, summaries, summary)
                     continue
                 accepted += 1
             summary.update(graph.finish(episode, str(accepted) if live else None,
@@ -297,7 +297,7 @@ def run(args) -> int:
             if live:
                 if episode.bag is not None:
                     summary['bag'] = str(episode.bag)
-                _print_summary(args, summary)
+                _episode_done(args, summaries, summary)
     except (KeyboardInterrupt, StopRun):
         summary.update(outcome='interrupted', reason='interrupted')
         code = 130
@@ -333,6 +333,20 @@ def run(args) -> int:
     if not live:
         _print_summary(args, summary)
     return 0
+
+
+def _episode_done(args, summaries, summary) -> None:
+    """Report one episode of a live graph: the summaries so far, then its line.
+
+    ``--summary-json`` is written first, so that a reader of the output may take the line
+    as "the file holds this episode" (:func:`chugo_vehicle.eval.episode.run_live`).
+    """
+    if args.summary_json:    # replaced whole: a reader never sees half a file
+        path = Path(args.summary_json)
+        part = path.with_name(path.name + '.part')
+        part.write_text(json.dumps(summaries + [summary], indent=2) + '\n')
+        os.replace(part, path)
+    _print_summary(args, summary)
 
 
 def _print_summary(args, summary) -> None:

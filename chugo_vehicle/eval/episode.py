@@ -27,6 +27,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Callable, Sequence
 
@@ -207,14 +208,17 @@ def episode_entry(spec: EpisodeSpec) -> dict:
 
 
 def run_live(specs: Sequence[EpisodeSpec], *, measure=True, timeout_s: float = 600.0,
-             env: dict | None = None, bags: Sequence | None = None) -> list[EpisodeResult]:
+             env: dict | None = None, bags: Sequence | None = None,
+             on_result: Callable | None = None) -> list[EpisodeResult]:
     """Run specs of one controller mode as the episodes of one live graph.
 
     One ``chugo run --episodes`` (docs/nodes.md, "Episodes on a live graph"): the episodes
     may differ in scenario, heights, friction, profile and seed. ``measure`` (one bool, or
     one per spec): measure that episode from its bag as :func:`run_graph` does. ``bags``
     (``None`` or a path or ``None`` per spec): keep that episode's bag there. ``wall_s`` of
-    the first episode includes the graph's start-up.
+    the first episode includes the graph's start-up. ``on_result(index, result)`` is called
+    for each episode as soon as its bag is closed (the next episode's line, or the end),
+    while the graph runs on.
     """
     specs = list(specs)
     if len({_graph_key(s) for s in specs}) > 1:
@@ -225,6 +229,7 @@ def run_live(specs: Sequence[EpisodeSpec], *, measure=True, timeout_s: float = 6
     if len(flags) != len(specs) or len(keep) != len(specs):
         raise ChugoError('run_live: one measure flag and one bag (or None) per spec')
     recorded = any(flags) or any(k is not None for k in keep)
+    results: list[EpisodeResult | None] = [None] * len(specs)
     with tempfile.TemporaryDirectory(prefix='chugo_live_') as tmp:
         summary_path, bag_root = Path(tmp) / 'summary.json', Path(tmp) / 'bags'
         episodes = Path(tmp) / 'episodes.json'
@@ -233,30 +238,59 @@ def run_live(specs: Sequence[EpisodeSpec], *, measure=True, timeout_s: float = 6
                 '--episodes', str(episodes)]
         if recorded:
             argv += ['--record', str(bag_root)]
+
+        def settle(upto: int, reason: str | None, wall: float) -> None:
+            """Give the result of every episode before ``upto`` not given yet."""
+            summaries = json.loads(summary_path.read_text()) if summary_path.exists() else []
+            for index in range(upto):
+                if results[index] is not None:
+                    continue
+                spec = specs[index]
+                summary = summaries[index] if index < len(summaries) else {}
+                if not summary:
+                    results[index] = EpisodeResult(spec, 'error', reason or 'no summary',
+                                                   wall_s=wall)
+                else:
+                    bag = bag_root / f'episode_{index}' if recorded else None
+                    kept = None
+                    if keep[index] is not None and bag is not None and bag.is_dir():
+                        shutil.move(str(bag), str(keep[index]))
+                        bag, kept = Path(keep[index]), str(keep[index])
+                    results[index] = _graph_result(
+                        spec, summary, float(summary.get('wall_s') or wall),
+                        bag if flags[index] else None, kept)
+                if on_result is not None:
+                    on_result(index, results[index])
+
         start = time.monotonic()
-        try:
-            proc = subprocess.run(argv, capture_output=True, text=True,
-                                  timeout=timeout_s * len(specs),
-                                  env=dict(os.environ) if env is None else env)
-            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ['no output']
+        limit = timeout_s * len(specs)
+        with tempfile.TemporaryFile(mode='w+') as err:
+            proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err, text=True,
+                                    stdin=subprocess.DEVNULL,
+                                    env=dict(os.environ) if env is None else env)
+            timer = threading.Timer(limit, proc.kill)
+            timer.start()
+            try:
+                lines, ended = [], 0
+                for line in proc.stdout:    # one 'chugo run ...' line per episode ended
+                    lines.append(line)
+                    if line.startswith('chugo run '):
+                        ended += 1          # and the bag of the one before it is closed
+                        settle(ended - 1, None, time.monotonic() - start)
+                proc.wait()
+            finally:
+                timer.cancel()
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+            err.seek(0)
+            text = err.read() or ''.join(lines)
+        if time.monotonic() - start >= limit:
+            reason = f'no end after {limit:.0f} s wall'
+        else:
+            tail = text.strip().splitlines()[-1:] or ['no output']
             reason = tail[0] if proc.returncode != 0 else 'no summary'
-        except subprocess.TimeoutExpired:
-            reason = f'no end after {timeout_s * len(specs):.0f} s wall'
-        wall = time.monotonic() - start
-        summaries = json.loads(summary_path.read_text()) if summary_path.exists() else []
-        results = []
-        for index, spec in enumerate(specs):
-            summary = summaries[index] if index < len(summaries) else {}
-            if not summary:
-                results.append(EpisodeResult(spec, 'error', reason, wall_s=wall))
-                continue
-            bag = bag_root / f'episode_{index}' if recorded else None
-            kept = None
-            if keep[index] is not None and bag is not None and bag.is_dir():
-                shutil.move(str(bag), str(keep[index]))
-                bag, kept = Path(keep[index]), str(keep[index])
-            results.append(_graph_result(spec, summary, float(summary.get('wall_s') or wall),
-                                         bag if flags[index] else None, kept))
+        settle(len(specs), reason, time.monotonic() - start)
         return results
 
 
@@ -430,20 +464,28 @@ def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
     if jobs > 1:
         kwargs.setdefault('env', _graph_env())
 
-    def one(batch):
-        try:
-            return run_live([specs[i] for i in batch], measure=[plans[i][0] for i in batch],
-                            bags=[plans[i][1] for i in batch], **kwargs)
-        except Exception as exc:     # noqa: B902 - a graph's failure is reported, not raised
-            return [EpisodeResult(specs[i], 'error', f'{type(exc).__name__}: {exc}')
-                    for i in batch]
+    lock = threading.Lock()
 
-    from concurrent.futures import as_completed, ThreadPoolExecutor
+    def one(batch):
+        given = set()
+
+        def given_now(position, result):     # from the graph's thread, as each ends
+            with lock:
+                given.add(position)
+                finish(batch[position], result)
+
+        try:
+            run_live([specs[i] for i in batch], measure=[plans[i][0] for i in batch],
+                     bags=[plans[i][1] for i in batch], on_result=given_now, **kwargs)
+        except Exception as exc:     # noqa: B902 - a graph's failure is reported, not raised
+            for position in set(range(len(batch))) - given:
+                given_now(position, EpisodeResult(specs[batch[position]], 'error',
+                                                  f'{type(exc).__name__}: {exc}'))
+
+    from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(one, batch): batch for batch in batches}
-        for future in as_completed(futures):
-            for index, result in zip(futures[future], future.result()):
-                finish(index, result)
+        for future in [pool.submit(one, batch) for batch in batches]:
+            future.result()
     return results
 
 
