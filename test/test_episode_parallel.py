@@ -61,3 +61,46 @@ def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkey
     for g, c in zip(graph, core):
         assert g.outcome == c.outcome == 'success', (g.reason, c.reason)
         assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance)
+
+
+def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):
+    """``run_many(..., 'live')`` as chugo experiment calls it: modes, recording and jobs.
+
+    A graph holds one controller mode; recorded and unrecorded runs go to separate graphs;
+    each group is split into at most ``jobs`` batches; the kept bags and measure flags are
+    the experiment's plan (the cell runs measured, the first seed's bag kept).
+    """
+    import chugo_vehicle.eval.episode as episode
+    graphs, dies = [], {'at': 3}
+
+    def fake_live(specs, *, measure, bags, on_result, **kwargs):
+        graphs.append((specs, measure, bags))
+        for index, s in enumerate(specs):    # each as it ends; one graph dies early
+            if len(graphs) == dies['at'] and index == 1:
+                raise RuntimeError('graph died')
+            on_result(index, EpisodeResult(s, 'success', t_end_s=float(s.seed)))
+
+    monkeypatch.setattr(episode, 'run_live', fake_live)
+    from chugo_vehicle.cli.experiment import plan
+    specs = plan(['flat', 'step'], ['fixed', 'proposed'], ['proposed'], [0.08, 0.09],
+                 profile='p', runs=2, seed=0)
+    record = {s.label() for s in specs if s.height_m is None and s.seed == 0}
+    seen = []
+    results = run_many(specs, 'live', jobs=1, bags_dir=str(tmp_path), record=record,
+                       measure_all=False, progress=lambda done, *_: seen.append(done))
+    assert [r.spec for r in results] == specs and seen == list(range(1, len(specs) + 1))
+    # the episode the dead graph did not finish is an error with the reason, none is lost
+    errors = [r for r in results if not r.success]
+    assert len(errors) == 1 and 'graph died' in errors[0].reason
+    graphs.clear()
+    dies['at'] = None
+    results = run_many(specs, 'live', jobs=2, bags_dir=str(tmp_path), record=record,
+                       measure_all=False)
+    assert [r.spec for r in results] == specs and all(r.success for r in results)
+    assert sorted(len(g[0]) for g in graphs) == [1, 1, 2, 2, 2, 2]
+    for batch, measure, bags in graphs:
+        assert len({s.controller for s in batch}) == 1
+        assert measure == [s.height_m is None for s in batch]
+        assert len(set(measure)) == 1                     # recorded apart from unrecorded
+        assert bags == [tmp_path / s.label() if s.label() in record else None for s in batch]
+    assert sum(len(g[0]) for g in graphs) == len(specs) == 10
