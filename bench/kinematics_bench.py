@@ -43,8 +43,11 @@ def main() -> int:
     rng = np.random.default_rng(0)
     batch_q = np.column_stack([rng.uniform(-0.5, 0.5, (args.batch, 2)),
                                rng.uniform(-1.2, 1.2, (args.batch, 3))])
-    calls = _rate(lambda: kin.inverse_batch(batch_q), args.seconds / 100) \
-        if args.batch else 0.0
+    calls = 0.0
+    if args.batch:                 # inverse_batch runs the single-q path row by row
+        start = time.perf_counter()
+        kin.inverse_batch(batch_q)
+        calls = 1.0 / (time.perf_counter() - start)
     results = {
         'single_references_per_s': round(single, 1),
         'batch_size': args.batch,

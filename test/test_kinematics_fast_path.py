@@ -1,6 +1,7 @@
-"""The scalar K(q) path and the estimator's pruned trail search give the batch numbers."""
+"""K(q) and the estimator's pruned trail search give their vectorised oracles' numbers."""
 from pathlib import Path
 
+from kinematics_oracle import inverse_arrays
 import numpy as np
 import pytest
 
@@ -24,8 +25,8 @@ def _kinematics():
 
 
 @pytest.mark.parametrize('min_cos', [0.2, 0.05])
-def test_single_inverse_is_bit_identical_to_the_batch(min_cos):
-    """inverse(q) (closed-form scalar path) equals inverse_batch row for row, exactly."""
+def test_inverse_is_bit_identical_to_the_vectorised_oracle(min_cos):
+    """inverse(q) and inverse_batch equal the oracle's vectorised K(q) row for row, exactly."""
     rng = np.random.default_rng(3)
     batch = np.column_stack([rng.uniform(-1.0, 1.0, (400, 2)),
                              rng.uniform(-1.6, 1.6, (400, 3))])
@@ -33,10 +34,15 @@ def test_single_inverse_is_bit_identical_to_the_batch(min_cos):
     batch[10:20, 2] = np.pi / 2
     for base in _kinematics():
         kin = Kinematics(base.vehicle, min_cos=min_cos)
-        matrices, near, min_abs = kin.inverse_batch(batch)
+        matrices, ratios, min_abs = inverse_arrays(kin, batch)
+        near = min_abs < min_cos
+        batch_k, batch_near, batch_min = kin.inverse_batch(batch)
+        assert np.array_equal(batch_k, matrices)
+        assert np.array_equal(batch_near, near) and np.array_equal(batch_min, min_abs)
         for i, row in enumerate(batch):
             single = kin.inverse(BodyConfiguration.from_sequence(row))
             assert np.array_equal(single.matrix, matrices[i])
+            assert list(single.group_ratios.values()) == list(ratios[i])
             assert single.near_singular == bool(near[i])
             assert single.min_abs_cos == float(min_abs[i])
 

@@ -110,12 +110,6 @@ class InverseResult:
     min_abs_cos: float          # the smallest |cos| met (1 = far from singular)
 
 
-def _rot(vx, vz, phi):
-    """Rotate the x–z vector (vx, vz) nose-up by phi (arrays broadcast)."""
-    c, s = np.cos(phi), np.sin(phi)
-    return vx * c - vz * s, vx * s + vz * c
-
-
 class Kinematics:
     """Inverse and forward kinematics of one vehicle description.
 
@@ -159,7 +153,7 @@ class Kinematics:
         self._flat = self.inverse(FLAT)
 
     def _prepare_scalar(self):
-        """Precompute the constants of the scalar fast path (:meth:`_inverse_scalar`)."""
+        """Precompute the constants of :meth:`_inverse_scalar`."""
         if self._anchor_front:
             far, other = self._front, self._rear
         else:
@@ -177,96 +171,9 @@ class Kinematics:
         self._s_col1 = self._sign_over_r * self._dy
         self._s_neg_y_dx = -self._y * self._dx
 
-    # ------------------------------------------------------------------ group ratios
-    def _ratio(self, alpha_here, alpha_other, phi):
-        """Speed ratio s_here / s_other for two points on one link of direction phi.
-
-        Rigid link: s_here·cos(α_here − φ) = s_other·cos(α_other − φ).
-        Returns (ratio, |cos| of the denominator before clamping).
-        """
-        return self._divide(np.cos(alpha_other - phi), np.cos(alpha_here - phi))
-
-    def _divide(self, num, den):
-        """Return (num / den, |den|), bounded where |den| < min_cos.
-
-        Near the singularity the sign of the ratio is arbitrary (it flips across it); a group
-        moving backwards while the reference moves forwards is not physical there, so the
-        bounded value is taken positive: |num| / min_cos.
-        """
-        abs_den = np.abs(den)
-        safe = np.where(abs_den < self.min_cos, 1.0, den)
-        ratio = np.where(abs_den < self.min_cos, np.abs(num) / self.min_cos, num / safe)
-        return ratio, abs_den
-
-    def _group_ratios(self, q: np.ndarray):
-        """Return (k_rear, k_front, min|cos|, horizontal-offset helper) for q (..., 5)."""
-        theta_a, theta_b = q[..., 0], q[..., 1]
-        a_r, a_m, a_f = q[..., 2], q[..., 3], q[..., 4]
-        phi_rear_link = theta_b
-        phi_front_link = theta_b + theta_a
-        if self._anchor_front:
-            phi_anchor, phi_other = phi_front_link, phi_rear_link
-            far, far_alpha = self._front, a_f          # the group on the anchor link
-            other, other_alpha = self._rear, a_r       # the group across the joint
-        else:
-            phi_anchor, phi_other = phi_rear_link, phi_front_link
-            far, far_alpha = self._rear, a_r
-            other, other_alpha = self._front, a_f
-        # Anchor link: reference axle M (origin) and the far group's axle A.
-        ax, az = _rot(far[0], far[1], phi_anchor)
-        phi_ma = np.arctan2(az, ax)
-        k_far, cos_far = self._ratio(far_alpha, a_m, phi_ma)
-        # Anchor link's pitch rate per unit reference speed: (V_A − V_M)·n / |MA|.
-        length = math.hypot(*far)
-        vax = k_far * np.cos(far_alpha) - np.cos(a_m)
-        vaz = k_far * np.sin(far_alpha) - np.sin(a_m)
-        omega = (vax * -az + vaz * ax) / length ** 2
-        # Joint velocity: V_J = V_M + ω × (J − M).
-        jx, jz = _rot(self._joint[0], self._joint[1], phi_anchor)
-        vjx = np.cos(a_m) - omega * jz
-        vjz = np.sin(a_m) + omega * jx
-        # Other link: joint J and the other group's axle B; components along JB agree.
-        bx, bz = _rot(other[0] - self._joint[0], other[1] - self._joint[1], phi_other)
-        phi_jb = np.arctan2(bz, bx)
-        k_other, abs_den = self._divide(vjx * np.cos(phi_jb) + vjz * np.sin(phi_jb),
-                                        np.cos(other_alpha - phi_jb))
-        min_cos = np.minimum(cos_far, abs_den)
-        if self._anchor_front:
-            k_rear, k_front = k_other, k_far
-        else:
-            k_rear, k_front = k_far, k_other
-        return k_rear, k_front, min_cos, (phi_rear_link, phi_front_link, jx)
-
-    def _horizontal_x(self, phis) -> np.ndarray:
-        """Horizontal x of every wheel relative to the reference axle (..., n)."""
-        phi_rear, phi_front, _ = phis
-        phi_rear = np.asarray(phi_rear)[..., None]
-        phi_front = np.asarray(phi_front)[..., None]
-        wx, wz = self._wheel_xz[:, 0], self._wheel_xz[:, 1]
-        jx0, jz0 = self._joint
-        anchor_phi = phi_front if self._anchor_front else phi_rear
-        other_phi = phi_rear if self._anchor_front else phi_front
-        on_other = self._on_front != self._anchor_front
-        same_x, _ = _rot(wx, wz, anchor_phi)
-        joint_x, _ = _rot(jx0, jz0, anchor_phi)
-        rel_x, _ = _rot(wx - jx0, wz - jz0, other_phi)
-        return np.where(on_other, joint_x + rel_x, same_x)
-
-    # ------------------------------------------------------------------ public API
-    def _inverse_arrays(self, q: np.ndarray):
-        """Return (K (N, n, 3), ratios (N, 3), min_abs_cos (N,)) for a finite (N, 5) batch."""
-        k_rear, k_front, min_cos, phis = self._group_ratios(q)
-        ratios = np.stack([k_rear, np.ones_like(k_rear), k_front], axis=-1)   # (N, 3)
-        k_wheel = ratios[:, self._group_index]                                # (N, n)
-        x_h = self._horizontal_x(phis)                                        # (N, n)
-        matrix = np.empty((q.shape[0], self._n, 3))
-        matrix[:, :, 0] = self._sign_over_r * self._dx * k_wheel
-        matrix[:, :, 1] = self._sign_over_r * self._dy
-        matrix[:, :, 2] = self._sign_over_r * (-self._y * self._dx + x_h * self._dy)
-        return matrix, ratios, min_cos
-
+    # ------------------------------------------------------------------ K(q)
     def inverse_batch(self, q: np.ndarray):
-        """Return K for a batch of configurations.
+        """Return K for a batch of configurations (row by row, as :meth:`inverse`).
 
         :param q: array (N, 5) in :attr:`BodyConfiguration.NAMES` order.
         :returns: (K (N, n, 3), near_singular (N,), min_abs_cos (N,)).
@@ -276,11 +183,19 @@ class Kinematics:
             raise ChugoError(f'configuration batch must have shape (N, 5), got {q.shape}')
         if not np.all(np.isfinite(q)):
             raise ChugoError('configuration batch contains non-finite values')
-        matrix, _, min_cos = self._inverse_arrays(q)
+        matrix = np.empty((q.shape[0], self._n, 3))
+        min_cos = np.empty(q.shape[0])
+        for i, row in enumerate(q.tolist()):
+            matrix[i], _, min_cos[i] = self._inverse_scalar(*row)
         return matrix, min_cos < self.min_cos, min_cos
 
     def _divide_scalar(self, num: float, den: float):
-        """Scalar :meth:`_divide`."""
+        """Return (num / den, |den|), bounded where |den| < min_cos.
+
+        Near the singularity the sign of the ratio is arbitrary (it flips across it); a group
+        moving backwards while the reference moves forwards is not physical there, so the
+        bounded value is taken positive: |num| / min_cos.
+        """
         abs_den = abs(den)
         if abs_den < self.min_cos:
             return abs(num) / self.min_cos, abs_den
@@ -289,9 +204,14 @@ class Kinematics:
     def _inverse_scalar(self, theta_a, theta_b, a_r, a_m, a_f):
         """Return (K (n, 3), [k_rear, 1, k_front], min_abs_cos) for one configuration.
 
-        The closed form of :meth:`_inverse_arrays` for a single q with ``math`` scalars: the
-        same operations in the same order, so the numbers are identical (tested), without
-        numpy's per-call overhead on 1-element arrays.
+        The one implementation of K(q) (docs/kinematics.md), in ``math`` scalars: one q per
+        call is what the nodes and the engines ask for, and numpy's per-call overhead on
+        1-element arrays made the vectorised form 5x slower there. Each link is rigid, so
+        the speeds of two points on it agree along it: s_here·cos(α_here − φ) =
+        s_other·cos(α_other − φ). The anchor link (the one carrying the reference axle) gives
+        the far group's ratio and the link's pitch rate; the joint's velocity then gives the
+        group across the joint. ``test/kinematics_oracle.py`` keeps the vectorised form the
+        test compares against, bit for bit.
         """
         cos, sin = math.cos, math.sin
         phi_rear_link = theta_b
@@ -327,7 +247,7 @@ class Kinematics:
         else:
             k_rear, k_front = k_far, k_other
         ratios = [float(k_rear), 1.0, float(k_front)]
-        # Horizontal x of every wheel relative to the reference axle (_horizontal_x).
+        # Horizontal x of every wheel relative to the reference axle.
         same_x = self._s_wx * c - self._s_wz * s
         joint_x = jx0 * c - jz0 * s
         rel_x = self._s_rel_wx * c2 - self._s_rel_wz * s2
