@@ -17,7 +17,7 @@ from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.params import ParamSpec
-from chugo_vehicle.core.stamps import stamp_seconds
+from chugo_vehicle.core.stamps import stamp_seconds, StampGuard, Verdict
 from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.paths import config_path
 
@@ -267,6 +267,24 @@ class Diagnostics:
     def publish(self) -> None:
         """Publish the current report."""
         self._pub.publish(self.build())
+
+
+def admit_stamp(guard: StampGuard, t: float, diag: Diagnostics, invalid_key: str,
+                out_of_order_key: str) -> Verdict | None:
+    """Ask a stream's guard about stamp ``t``: its verdict, or None for a dropped sample.
+
+    A refused sample (``INVALID`` or ``DROP``) is counted under its key and warned about,
+    throttled (:meth:`Diagnostics.drop`); the caller returns on None and resets its stream
+    state on ``RESTART``.
+    """
+    verdict = guard.check(t)
+    if verdict is Verdict.INVALID:
+        diag.drop(invalid_key, guard.reason)
+        return None
+    if verdict is Verdict.DROP:
+        diag.drop(out_of_order_key, guard.reason)
+        return None
+    return verdict
 
 
 def float_array(values) -> array.array:

@@ -51,8 +51,8 @@ from chugo_vehicle.core.params import controller_settings, controller_specs
 from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
-                                         float_array, load_vehicle_param, named_values,
+from chugo_vehicle.nodes._common import (admit_stamp, CONTROL_QOS, declare_all, Diagnostics,
+                                         ERROR, float_array, load_vehicle_param, named_values,
                                          offer_reset, OK, on_parameter_change, stamp_to_s,
                                          steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
@@ -149,12 +149,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_references', str(exc))
             return
-        verdict = self._ref_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_wheel_references', self._ref_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_references', self._ref_stamps.reason)
+        verdict = admit_stamp(self._ref_stamps, t, self.diag, 'bad_wheel_references', 'out_of_order_references')
+        if verdict is None:
             return
         if verdict is Verdict.RESTART:
             self._refs.clear()             # a new timeline of references
@@ -174,12 +170,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_body_configuration', str(exc))
             return
-        verdict = self._config_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_body_configuration', self._config_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_configuration', self._config_stamps.reason)
+        verdict = admit_stamp(self._config_stamps, t, self.diag, 'bad_body_configuration', 'out_of_order_configuration')
+        if verdict is None:
             return
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
@@ -218,12 +210,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
-        verdict = self._wheel_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_wheel_states', self._wheel_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_wheel_states', self._wheel_stamps.reason)
+        verdict = admit_stamp(self._wheel_stamps, t, self.diag, 'bad_wheel_states', 'out_of_order_wheel_states')
+        if verdict is None:
             return
         if verdict is Verdict.RESTART:
             self._restart()
