@@ -100,3 +100,33 @@ def test_reader_context_manager_opens_and_closes(tmp_path):
     assert list(stream) == []                    # the running read ends with the close
     with pytest.raises(ChugoError):
         next(reader.messages())
+
+
+def test_reader_opens_on_enter_and_reopens_after_close(tmp_path):
+    """A reader is built closed; entering opens it, leaving closes it, entering again reopens."""
+    from chugo_vehicle.bag.reader import BagReader
+    bag, _ = _copy(tmp_path)
+    reader = BagReader(bag)
+    assert reader.closed and reader.topics == {} and list(reader.messages()) == []
+    with reader:
+        assert not reader.closed and reader.message_count > 0
+        count = reader.message_count
+    assert reader.closed
+    with reader:
+        assert sum(1 for _ in reader.messages()) == count
+
+
+@pytest.mark.parametrize('error', [MemoryError, KeyboardInterrupt])
+def test_damage_handlers_let_memory_error_and_interrupts_through(tmp_path, monkeypatch,
+                                                                 error):
+    """Running out of memory or Ctrl-C while scanning is not read as damage."""
+    import chugo_vehicle.bag.reader as reader_module
+    bag, mcap = _copy(tmp_path)
+    _cut_summary(mcap)                            # read by scanning, chunk by chunk
+
+    def fail(*args, **kwargs):
+        raise error()
+
+    monkeypatch.setattr(reader_module, 'breakup_chunk', fail)
+    with pytest.raises(error):
+        open_bag(bag)

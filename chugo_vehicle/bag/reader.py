@@ -26,8 +26,9 @@ from chugo_vehicle.bag.qos import profiles_from_yaml
 from chugo_vehicle.core.errors import ChugoError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
-# What a damaged file can raise while it is parsed or decompressed. MemoryError is not
-# damage: reads are bounded by the file size (_BoundedReader), so it means memory ran out.
+# What a damaged file can raise while it is parsed or decompressed: the damage handlers
+# catch these and nothing else. MemoryError is not damage (reads are bounded by the file
+# size, _BoundedReader, so it means memory ran out), nor is KeyboardInterrupt: both propagate.
 _DAMAGE = (McapError, ValueError, struct.error, EOFError, OSError, KeyError, IndexError,
            UnicodeDecodeError, OverflowError, RuntimeError)
 
@@ -145,26 +146,52 @@ def _describe(exc: BaseException) -> str:
 
 
 class BagReader:
-    """Read the topics and messages of a bag directory or a single ``.mcap`` file."""
+    """Read the topics and messages of a bag directory or a single ``.mcap`` file.
+
+    Constructed closed, like rosbags' ``Reader``: :meth:`open` (or entering a ``with``
+    block) resolves the bag and reads every file's summary, or scans a file that has none;
+    :meth:`close` (or leaving the block) ends running reads and refuses new ones.
+    :func:`open_bag` returns an opened reader.
+    """
 
     def __init__(self, path):
-        self.closed = False
-        self._streams: set = set()              # files held open by running reads
         self.path = Path(path)
+        self.closed = True
+        self._streams: set = set()              # files held open by running reads
+        self.directory: Path | None = None
+        self.files: list[Path] = []
+        self.metadata: BagMetadata | None = None
+        self.problems: list[str] = []
+        self.file_summaries: list[FileSummary] = []
+        self.topics: dict = {}
+        self.readable_count: int | None = None  # set by verify()
+
+    def open(self) -> 'BagReader':
+        """Read the bag's files and summaries (again, after a close); return the reader.
+
+        :raises ChugoError: if the path is not a bag or a file cannot be read.
+        """
+        if not self.closed:
+            return self
         self.directory, self.files, self.metadata, self.problems = _resolve(self.path)
         for file in self.files:
             _check_magic(file)
-        self.file_summaries = [self._summarize(f) for f in self.files]
+        self.closed = False
+        try:
+            self.file_summaries = [self._summarize(f) for f in self.files]
+        except BaseException:
+            self.close()
+            raise
         for summary in self.file_summaries:
             if summary.problem:
                 self.problems.append(summary.problem)
         self.topics = self._merge_topics()
-        self.readable_count: int | None = None  # set by verify()
+        self.readable_count = None
+        return self
 
     def __enter__(self) -> 'BagReader':
-        """Open the reader (reads are refused once it is closed)."""
-        self.closed = False
-        return self
+        """Open the reader (a no-op if it is open already)."""
+        return self.open()
 
     def __exit__(self, *exc_info) -> None:
         """Close the reader."""
@@ -385,8 +412,8 @@ class BagReader:
 
 
 def open_bag(path) -> BagReader:
-    """Open a bag directory or ``.mcap`` file for reading (raises ChugoError on bad input)."""
-    return BagReader(path)
+    """Return an opened reader of a bag directory or ``.mcap`` file (ChugoError on bad input)."""
+    return BagReader(path).open()
 
 
 def open_verified(path) -> BagReader:
