@@ -31,9 +31,9 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
 
     rclpy's own signal handlers are replaced by ones that only ask the spin loop to stop, so
     a stop always lands between two callbacks: a message the executor has taken is always
-    handed to its callback (rclpy's handler could raise ``KeyboardInterrupt`` between the
-    take and the callback, and the recorder lost that message). A second signal during the
-    shutdown falls back to Python's default behaviour.
+    handed to its callback (an exception raised between the take and the callback would
+    lose it). A second signal during the shutdown falls back to Python's default
+    behaviour.
 
     :param node_factory: callable returning the node (called after ``rclpy.init``).
     :param executor_factory: optional callable returning an executor; default from
@@ -70,8 +70,8 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
             executor = executor_factory()
         executor.add_node(node)
         # spin_once in a loop, not spin(): the stop flag is checked between callbacks, and
-        # the installed rclpy's EventsExecutor.spin() busy-loops at 100 % CPU (measured,
-        # even for a bare node with one timer); spin_once does not.
+        # an idle node stays idle (EventsExecutor.spin() of the pinned rclpy polls at 100 %
+        # CPU with nothing to do; spin_once waits).
         while not stop.requested and rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -50,9 +50,10 @@ class BagRecorder(Node):
         self._tf = TfSynthesizer()         # /tf and /tf_static from the recorded topics
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self.subscribe_contract_topics()
-        # Wall-clock timers: with use_sim_time a ROS-clock timer would not fire before the
-        # first /clock, so a topic whose type differs from the contract's (cmd_vel as
-        # TwistStamped) was never re-subscribed in a lockstep run that waits for it.
+        # Discovery and flushing run on wall-clock timers, so they run before the first
+        # /clock too (a ROS-clock timer under use_sim_time would not): a lockstep run can
+        # wait for a topic that only discovery subscribes with its offered type (cmd_vel
+        # as TwistStamped).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.config.discovery_period_s, self.discover, clock=steady)
         self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due,

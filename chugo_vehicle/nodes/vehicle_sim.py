@@ -108,8 +108,8 @@ class VehicleSimNode(Node):
             f'{self.params.physics_rate_hz:g} Hz physics, seed {self.params.seed}'
             + ('' if self.sim.gui or not self.params.gui else ', no display: headless'))
         # Sample 0 goes out once the controller can hear it and answer (or after
-        # graph_wait_s): a sample published before discovery is lost, which made runs
-        # start with a varying number of missed cycles and broke repeatability.
+        # graph_wait_s), so that every run starts from the same first answered sample: a
+        # sample published before its readers are matched is lost.
         self._graph_deadline = time.monotonic() + (
             self.params.graph_wait_s if self.params.mode == 'lockstep' else 0.0)
         self._graph_ready_since = None
