@@ -172,8 +172,8 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
 
 def test_node_friction_parameters_reach_the_simulator():
     """``wheel_mu_static`` / ``wheel_mu_kinetic`` (< 0 = the profile's) build the simulator."""
-    from chugo_vehicle.nodes.vehicle_sim import build_simulator, PARAMETERS, validate
-    raw = {name: spec[0] for name, spec in PARAMETERS.items()}
+    from chugo_vehicle.sim.node_params import build_simulator, DEFAULTS, validate
+    raw = dict(DEFAULTS)
     params = validate(raw)
     assert params.wheel_mu_static is None and params.wheel_mu_kinetic is None
     raw.update(scenario='flat', profile='calibrated', wheel_mu_static=0.8)

@@ -7,13 +7,13 @@ from conftest import wait_for
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes.vehicle_sim import PARAMETERS, validate
+from chugo_vehicle.sim.node_params import DEFAULTS, validate
 
 WHEELS = [f'wheel_{i}' for i in range(1, 8)]
 
 
 def _defaults(**changes):
-    raw = {name: spec[0] for name, spec in PARAMETERS.items()}
+    raw = dict(DEFAULTS)
     raw.update(changes)
     return raw
 

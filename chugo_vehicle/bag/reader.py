@@ -166,7 +166,7 @@ class BagReader:
         self.topics: dict = {}
         self.readable_count: int | None = None  # set by verify()
 
-    def open(self) -> 'BagReader':
+    def open(self) -> 'BagReader':  # noqa: A003 - rosbags' Reader.open
         """Read the bag's files and summaries (again, after a close); return the reader.
 
         :raises ChugoError: if the path is not a bag or a file cannot be read.

@@ -298,8 +298,8 @@ def traction_mu(args) -> float | None:
     if args.traction_mu is not None:
         return args.traction_mu
     from chugo_vehicle.sim.config import load_sim_config
-    from chugo_vehicle.sim.node_params import PARAMETERS
-    profile = args.profile or PARAMETERS['profile'][0]
+    from chugo_vehicle.sim.node_params import DEFAULTS
+    profile = args.profile or DEFAULTS['profile']
     return load_sim_config(profile=profile, mu_static=args.mu_static,
                            mu_kinetic=args.mu_kinetic).wheel_mu_static
 

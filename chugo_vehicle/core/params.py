@@ -17,52 +17,13 @@ from chugo_vehicle.core.estimator import EstimatorSettings, SPEED_RULES
 from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
 from chugo_vehicle.core.pid import PidGains
 from chugo_vehicle.core.sensors import ChannelCalibration
+from chugo_vehicle.core.validation import check_ranges, number, ParamSpec
 
 CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One declared parameter: default, description and (for numbers) an inclusive range."""
-
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = False
-    choices: tuple[str, ...] = ()
-
-
-def _num(values: Mapping[str, Any], name: str, *, low: float | None = None,
-         high: float | None = None, positive: bool = False) -> float:
-    value = values[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ChugoError(f'parameter {name}: expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise ChugoError(f'parameter {name}: must be finite, got {value}')
-    if positive and value <= 0.0:
-        raise ChugoError(f'parameter {name}: must be > 0, got {value}')
-    if low is not None and value < low:
-        raise ChugoError(f'parameter {name}: must be >= {low}, got {value}')
-    if high is not None and value > high:
-        raise ChugoError(f'parameter {name}: must be <= {high}, got {value}')
-    return value
-
-
-def check_ranges(specs, values: Mapping[str, Any]) -> None:
-    """Raise ChugoError if a numeric value lies outside its spec's range or choices."""
-    for spec in specs:
-        if spec.name not in values:
-            continue
-        if spec.choices:
-            text = str(values[spec.name]).strip().lower()
-            if text not in spec.choices:
-                raise ChugoError(f'parameter {spec.name}: must be one of {spec.choices}, '
-                                 f'got {values[spec.name]!r}')
-        elif spec.low is not None or spec.high is not None:
-            _num(values, spec.name, low=spec.low, high=spec.high)
+def _num(values: Mapping[str, Any], name: str, **bounds) -> float:
+    return number(values[name], f'parameter {name}', **bounds)
 
 
 # ---------------------------------------------------------------- sensor_bridge
@@ -88,6 +49,25 @@ def bridge_specs() -> list[ParamSpec]:
                       -math.pi, math.pi),
         ]
     return specs
+
+
+#: sensor_bridge inputs: analog (the I/O card's analog_inputs) | ros2_control.
+BRIDGE_INTERFACES = ('analog', 'ros2_control')
+#: The package's wheel and passive joint names (docs/interfaces.md).
+WHEEL_NAMES = tuple(f'wheel_{i}' for i in range(1, 8))
+PASSIVE_JOINT_NAMES = ('joint_1', 'joint_2')
+
+
+def bridge_interface_specs() -> list[ParamSpec]:
+    """Return the sensor_bridge's input-interface parameters (read at start only)."""
+    return [
+        ParamSpec('interface', 'analog', 'inputs: analog (analog_inputs) or ros2_control '
+                  '(joint_states and imu)', read_only=True),
+        ParamSpec('wheel_joint_names', WHEEL_NAMES, "ros2_control: the robot's joint names "
+                  'of wheel_1 ... wheel_7', read_only=True),
+        ParamSpec('passive_joint_names', PASSIVE_JOINT_NAMES, "ros2_control: the robot's "
+                  'joint names of joint_1 and joint_2', read_only=True),
+    ]
 
 
 @dataclass(frozen=True)
@@ -300,6 +280,27 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
                   'older than this (vs. the wheel sample) falls back to eq. (19) [s]',
                   1e-3, 10.0),
     ]
+
+
+def command_specs(wheel_names) -> list[ParamSpec]:
+    """Return the traction_controller's ros2_control output parameters (read at start only).
+
+    ``command_joints`` defaults to the declared ``wheel_joint_names``: declare
+    :func:`command_joints_spec` after these.
+    """
+    return [
+        ParamSpec('wheel_joint_names', tuple(wheel_names), "ros2_control: the robot's joint "
+                  'names of the wheels, in the order of the vehicle description', read_only=True),
+        ParamSpec('effort_array_topic', '', 'ros2_control: also publish the torques as a '
+                  'std_msgs/Float64MultiArray on this topic; empty = off', read_only=True),
+    ]
+
+
+def command_joints_spec(wheel_joints) -> ParamSpec:
+    """Return the ``command_joints`` parameter (default: the declared wheel joint names)."""
+    return ParamSpec('command_joints', tuple(wheel_joints), 'ros2_control: the joint order '
+                     'of the effort array (the JointGroupEffortController joints)',
+                     read_only=True)
 
 
 def default_pid_gains(torque_limit_nm: float) -> PidGains:

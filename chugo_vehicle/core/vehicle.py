@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.validation import mapping, number
 
 LINKS = ('rear', 'front')
 GROUPS = ('rear', 'middle', 'front')
@@ -25,29 +26,13 @@ def _fail(field: str, why: str) -> ChugoError:
 
 
 def _mapping(value: Any, field: str, required: set[str], optional: set[str] = frozenset()):
-    if not isinstance(value, Mapping):
-        raise _fail(field, f'expected a mapping, got {type(value).__name__}')
-    unknown = set(value) - required - set(optional)
-    if unknown:
-        raise _fail(field, f'unknown key(s) {sorted(unknown)}')
-    missing = required - set(value)
-    if missing:
-        raise _fail(field, f'missing key(s) {sorted(missing)}')
-    return value
+    return mapping(value, f'vehicle description: {field}', optional, required)
 
 
 def _number(value: Any, field: str, *, positive: bool = False,
             nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(field, f'expected a number, got {value!r}')
-    number = float(value)
-    if not math.isfinite(number):
-        raise _fail(field, f'must be finite, got {value!r}')
-    if positive and number <= 0.0:
-        raise _fail(field, f'must be > 0, got {number}')
-    if nonnegative and number < 0.0:
-        raise _fail(field, f'must be >= 0, got {number}')
-    return number
+    return number(value, f'vehicle description: {field}', positive=positive,
+                  nonnegative=nonnegative)
 
 
 def _vector(value: Any, field: str, length: int) -> tuple[float, ...]:

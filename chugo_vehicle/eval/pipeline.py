@@ -169,7 +169,7 @@ def build_simulator(args: argparse.Namespace):
     """Return the simulator ``chugo run`` would start for ``args`` (same node parameters)."""
     from chugo_vehicle.cli.run import _sim_args
     from chugo_vehicle.sim import node_params as vehicle_sim   # ROS-free
-    raw = {name: spec[0] for name, spec in vehicle_sim.PARAMETERS.items()}
+    raw = dict(vehicle_sim.DEFAULTS)
     argv = _sim_args(args)
     for flag, item in zip(argv[1::2], argv[2::2]):
         if flag != '-p' or ':=' not in item:

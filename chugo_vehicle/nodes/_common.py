@@ -12,6 +12,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
@@ -54,18 +55,6 @@ def steady_clock() -> Clock:
 
 
 # ---------------------------------------------------------------- parameters
-def range_descriptor(description: str, float_range=None, int_range=None) -> ParameterDescriptor:
-    """Return a descriptor with a description and an optional (low, high) range."""
-    descriptor = ParameterDescriptor(description=description)
-    if float_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(float_range[0]), to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [IntegerRange(
-            from_value=int(int_range[0]), to_value=int(int_range[1]), step=0)]
-    return descriptor
-
-
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     text = spec.description
     if spec.choices:
@@ -86,15 +75,24 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
 def declare_all(node, specs: Sequence[ParamSpec]) -> dict:
     """Declare every spec on the node; return name → value.
 
+    A tuple default declares a string array (read as a list; an empty tuple declares the
+    type only, and reads as ``[]`` when no override gives a value).
+
     :raises ChugoError: if an override has the wrong type or is out of range.
     """
     values = {}
     for spec in specs:
+        default = spec.default
+        if isinstance(default, tuple):
+            default = list(default) if default else Parameter.Type.STRING_ARRAY
         try:
-            param = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+            param = node.declare_parameter(spec.name, default, _descriptor(spec))
         except (ParameterException, TypeError) as exc:
             raise ChugoError(f'parameter {spec.name}: {exc}') from None
-        values[spec.name] = param.value
+        value = param.value
+        if isinstance(spec.default, tuple):
+            value = list(value or [])
+        values[spec.name] = value
     return values
 
 

@@ -14,14 +14,12 @@ import time
 
 from builtin_interfaces.msg import Time
 import rclpy
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from chugo_vehicle.bag.cdr import header_stamp_ns
-from chugo_vehicle.bag.config import validate_player
+from chugo_vehicle.bag.config import player_settings, player_specs
 from chugo_vehicle.bag.definitions import import_message_class
 from chugo_vehicle.bag.playback import Playback
 from chugo_vehicle.bag.qos import playback_profile
@@ -29,7 +27,7 @@ from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.bag.ros_adapter import to_rclpy
 from chugo_vehicle.bag.topics import resolve_topic
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes._common import range_descriptor as _descriptor
+from chugo_vehicle.nodes._common import declare_all
 from chugo_vehicle.nodes._main import run_node
 
 LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
@@ -41,10 +39,7 @@ class BagPlayer(Node):
 
     def __init__(self):
         super().__init__('bag_player')
-        try:
-            self.config = self._declare_parameters()
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise ChugoError(f'bad parameter: {exc}') from None
+        self.config = player_settings(declare_all(self, player_specs()))
         self.reader = open_bag(self.config.bag)
         for problem in self.reader.problems:
             self.get_logger().warning(problem)
@@ -69,7 +64,7 @@ class BagPlayer(Node):
                                  start_offset_ns=int(self.config.start_offset_s * 1e9),
                                  loop=self.config.loop)
         self._begin_ns = time.monotonic_ns() + int(self.config.delay_s * 1e9)
-        self._min_subscribers = int(self.get_parameter('min_subscribers').value)
+        self._min_subscribers = self.config.min_subscribers
         self._volatile = [name for name in selected if playback_profile(
             self.reader.topics[name].offered_qos_profiles).durability != 'transient_local']
         self._done_ns = None
@@ -82,56 +77,6 @@ class BagPlayer(Node):
             f'playing {self.reader.path} ({self.reader.message_count} messages, '
             f'{len(selected)} topics) at rate {self.config.rate}'
             f'{", looping" if self.config.loop else ""}')
-
-    def _declare_parameters(self):
-        p = self.declare_parameter
-        p('bag', '', _descriptor('bag directory or .mcap file to play'))
-        p('rate', 1.0, _descriptor('playback rate factor', (0.01, 100.0)))
-        p('loop', False, _descriptor('restart from the beginning when done'))
-        p('start_offset_s', 0.0, _descriptor('skip this much bag time at the start [s]',
-                                             (0.0, 1e9)))
-        p('topics', Parameter.Type.STRING_ARRAY,
-          _descriptor('topics to play (as recorded); empty = all'))
-        p('publish_clock', False, _descriptor('publish clock from bag time (a recorded '
-                                              'clock topic is then not replayed)'))
-        p('clock_rate_hz', 100.0, _descriptor('clock publishing rate [Hz]', (1.0, 1000.0)))
-        p('delay_s', 0.5, _descriptor('wait before playing, for discovery [s]', (0.0, 60.0)))
-        p('min_subscribers', 0, _descriptor(
-            'after delay_s, also wait (at most 30 s) until every volatile topic has this many '
-            'matched subscribers', int_range=(0, 100)))
-        p('tick_s', 0.002, _descriptor('scheduling period [s]', (0.0005, 0.1)))
-        p('exit_when_done', True, _descriptor('exit after the last message (unless looping)'))
-        p('lockstep_topics', Parameter.Type.STRING_ARRAY,
-          _descriptor('lockstep replay: at each recorded message of these topics wait for the '
-                      'live one with the same header stamp (they are not replayed); '
-                      'empty = timed replay'))
-        p('lockstep_trigger', '',
-          _descriptor('lockstep: after the samples of the bag time of each message on this '
-                      'topic, wait for the live answers on lockstep_topics stamped like it '
-                      '(as the simulator waits for its command); empty = sync on the '
-                      'recorded answers'))
-        p('lockstep_strict', False,
-          _descriptor('lockstep: publish no input of bag time T before every recorded answer '
-                      'stamped before T has arrived live (a strictly sequential replay)'))
-        p('lockstep_timeout_s', 2.0, _descriptor('lockstep: wall time to wait for an answer [s]',
-                                                 (0.01, 60.0)))
-        value = self.get_parameter
-        topics, lockstep_topics = (self._string_array(n) for n in ('topics', 'lockstep_topics'))
-        return validate_player(
-            bag=value('bag').value, rate=value('rate').value, loop=value('loop').value,
-            start_offset_s=value('start_offset_s').value, topics=topics,
-            publish_clock=value('publish_clock').value,
-            clock_rate_hz=value('clock_rate_hz').value, delay_s=value('delay_s').value,
-            tick_s=value('tick_s').value, exit_when_done=value('exit_when_done').value,
-            lockstep_topics=lockstep_topics, lockstep_strict=value('lockstep_strict').value,
-            lockstep_trigger=value('lockstep_trigger').value,
-            lockstep_timeout_s=value('lockstep_timeout_s').value)
-
-    def _string_array(self, name: str) -> list[str]:
-        try:
-            return list(self.get_parameter(name).value or [])
-        except ParameterUninitializedException:
-            return []
 
     def _select_topics(self) -> list[str]:
         recorded = set(self.reader.topics)

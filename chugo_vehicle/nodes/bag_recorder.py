@@ -16,11 +16,9 @@ from __future__ import annotations
 import sys
 
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
-from chugo_vehicle.bag.config import validate_recorder
+from chugo_vehicle.bag.config import recorder_settings, recorder_specs
 from chugo_vehicle.bag.definitions import import_message_class, normalize_type_name
 from chugo_vehicle.bag.qos import compatible, QosProfile, subscription_profile
 from chugo_vehicle.bag.ros_adapter import from_rclpy, to_rclpy
@@ -28,7 +26,7 @@ from chugo_vehicle.bag.tf import tf_definition, TF_TYPE, TfSynthesizer
 from chugo_vehicle.bag.topics import contract_qos, contract_type, select_topics
 from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes._common import range_descriptor as _descriptor
+from chugo_vehicle.nodes._common import declare_all
 from chugo_vehicle.nodes._main import run_node
 
 
@@ -37,10 +35,7 @@ class BagRecorder(Node):
 
     def __init__(self):
         super().__init__('bag_recorder')
-        try:
-            self.config = self._declare_parameters()
-        except (ParameterException, TypeError, ValueError) as exc:
-            raise ChugoError(f'bad parameter: {exc}') from None
+        self.config = recorder_settings(declare_all(self, recorder_specs()))
         self.wanted = select_topics(self.config.topics, self.get_namespace())
         self.writer = BagWriter(self.config.output, name=self.config.name or None,
                                 options=self.config.writer)
@@ -60,32 +55,6 @@ class BagRecorder(Node):
                           clock=steady)
         what = 'every topic' if self.config.all_topics else ', '.join(self.wanted)
         self.get_logger().info(f'recording to {self.writer.mcap_path}: {what}')
-
-    def _declare_parameters(self):
-        p = self.declare_parameter
-        p('output', '', _descriptor('bag directory to create (default rosbag2_<date>-<time>)'))
-        p('name', '', _descriptor('base name of the MCAP file NAME_0.mcap (default: the '
-                                  'directory name)'))
-        p('topics', Parameter.Type.STRING_ARRAY,
-          _descriptor('topics to record; empty = every topic of docs/interfaces.md'))
-        p('all_topics', False, _descriptor('record every topic in the graph'))
-        p('discovery_period_s', 0.5, _descriptor('graph re-check period [s]', (0.05, 10.0)))
-        p('flush_period_s', 0.5, _descriptor('max age of unflushed data [s]', (0.05, 1.0)))
-        p('compression', 'zstd', _descriptor('MCAP chunk compression: zstd, lz4 or none'))
-        p('chunk_size_bytes', 1024 * 1024,
-          _descriptor('uncompressed chunk size [bytes]', int_range=(1024, 1 << 30)))
-        value = self.get_parameter
-        try:
-            topics = list(value('topics').value or [])
-        except ParameterUninitializedException:
-            topics = []
-        return validate_recorder(
-            output=value('output').value, name=value('name').value,
-            topics=topics, all_topics=value('all_topics').value,
-            discovery_period_s=value('discovery_period_s').value,
-            flush_period_s=value('flush_period_s').value,
-            compression=value('compression').value,
-            chunk_size_bytes=value('chunk_size_bytes').value)
 
     def subscribe_contract_topics(self):
         """Subscribe now to the wanted topics whose type the contract fixes (publishers or not)."""

@@ -16,12 +16,12 @@ mapped joint missing, or an Imu whose quaternion is not unit, is dropped (thrott
 from __future__ import annotations
 
 from geometry_msgs.msg import Vector3Stamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.params import bridge_settings, bridge_specs, CHANNELS
+from chugo_vehicle.core.params import (bridge_interface_specs, bridge_settings, bridge_specs,
+                                       CHANNELS, WHEEL_NAMES)
 from chugo_vehicle.core.ros2_control import JointMap, tilt_from_quaternion
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
@@ -45,12 +45,10 @@ class SensorBridge(Node):
         self._filters = {}
         self._make_filters()
         # interface mode and ros2_control joint names: read at start only
-        fixed = ParameterDescriptor(read_only=True)
-        self.interface = self.declare_parameter('interface', 'analog', fixed).value
-        wheels = [f'wheel_{i}' for i in range(1, 8)]
-        joints = JointMap(self.declare_parameter('wheel_joint_names', wheels, fixed).value,
-                          self.declare_parameter('passive_joint_names',
-                                                 ['joint_1', 'joint_2'], fixed).value)
+        io = declare_all(self, bridge_interface_specs())
+        self.interface = io['interface']
+        wheels = list(WHEEL_NAMES)
+        joints = JointMap(io['wheel_joint_names'], io['passive_joint_names'])
         on_parameter_change(self, self._specs, bridge_settings, self._apply)
         self.diag = Diagnostics(self, 'joint_states' if self.interface == 'ros2_control'
                                 else 'analog_inputs')

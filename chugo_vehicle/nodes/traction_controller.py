@@ -37,7 +37,6 @@ import math
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -47,7 +46,8 @@ from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
-from chugo_vehicle.core.params import controller_settings, controller_specs
+from chugo_vehicle.core.params import (command_joints_spec, command_specs, controller_settings,
+                                       controller_specs)
 from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
@@ -93,12 +93,11 @@ class TractionController(Node):
         self._config_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
         self._array_pub = None
-        fixed = ParameterDescriptor(read_only=True)   # ros2_control mode: read at start
-        wheel_joints = self.declare_parameter('wheel_joint_names', list(self.wheel_names),
-                                              fixed).value
-        command_joints = self.declare_parameter('command_joints', list(wheel_joints),
-                                                fixed).value
-        array_topic = self.declare_parameter('effort_array_topic', '', fixed).value.strip()
+        io = declare_all(self, command_specs(self.wheel_names))   # ros2_control: at start
+        wheel_joints = io['wheel_joint_names']
+        command_joints = declare_all(self, [command_joints_spec(wheel_joints)])[
+            'command_joints']
+        array_topic = io['effort_array_topic'].strip()
         if array_topic:
             self._order = command_order(command_joints, wheel_joints)
             self._array_msg = Float64MultiArray()
@@ -149,7 +148,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_references', str(exc))
             return
-        verdict = admit_stamp(self._ref_stamps, t, self.diag, 'bad_wheel_references', 'out_of_order_references')
+        verdict = admit_stamp(self._ref_stamps, t, self.diag, 'bad_wheel_references',
+                              'out_of_order_references')
         if verdict is None:
             return
         if verdict is Verdict.RESTART:
@@ -170,7 +170,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_body_configuration', str(exc))
             return
-        verdict = admit_stamp(self._config_stamps, t, self.diag, 'bad_body_configuration', 'out_of_order_configuration')
+        verdict = admit_stamp(self._config_stamps, t, self.diag, 'bad_body_configuration',
+                              'out_of_order_configuration')
         if verdict is None:
             return
         if verdict is Verdict.RESTART:
@@ -210,7 +211,8 @@ class TractionController(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
-        verdict = admit_stamp(self._wheel_stamps, t, self.diag, 'bad_wheel_states', 'out_of_order_wheel_states')
+        verdict = admit_stamp(self._wheel_stamps, t, self.diag, 'bad_wheel_states',
+                              'out_of_order_wheel_states')
         if verdict is None:
             return
         if verdict is Verdict.RESTART:

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.validation import is_integer_multiple, mapping, number
 from chugo_vehicle.core.vehicle import LINKS, VehicleDescription
 from chugo_vehicle.sim.friction import FrictionPair
 from chugo_vehicle.sim.urdf import WHEEL_MODELS
@@ -30,34 +31,13 @@ def _fail(where: str, key: str, why: str) -> ChugoError:
 
 
 def _keys(raw: Any, where: str, allowed: set, required: set = frozenset()) -> Mapping:
-    if not isinstance(raw, Mapping):
-        raise ChugoError(f'{where}: expected a mapping, got {type(raw).__name__}')
-    unknown = set(raw) - set(allowed)
-    if unknown:
-        raise ChugoError(f'{where}: unknown key(s) {sorted(unknown)}')
-    missing = set(required) - set(raw)
-    if missing:
-        raise ChugoError(f'{where}: missing key(s) {sorted(missing)}')
-    return raw
+    return mapping(raw, where, allowed, required)
 
 
 def _num(raw: Mapping, key: str, where: str, default=None, *, positive=False,
          nonnegative=False, minimum=None, maximum=None) -> float:
-    value = raw.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(where, key, f'expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise _fail(where, key, f'must be finite, got {value!r}')
-    if positive and value <= 0.0:
-        raise _fail(where, key, f'must be > 0, got {value}')
-    if nonnegative and value < 0.0:
-        raise _fail(where, key, f'must be >= 0, got {value}')
-    if minimum is not None and value < minimum:
-        raise _fail(where, key, f'must be >= {minimum}, got {value}')
-    if maximum is not None and value > maximum:
-        raise _fail(where, key, f'must be <= {maximum}, got {value}')
-    return value
+    return number(raw.get(key, default), f'{where}: {key}', positive=positive,
+                  nonnegative=nonnegative, low=minimum, high=maximum)
 
 
 def _read_yaml(path: str | Path, what: str) -> Any:
@@ -259,8 +239,7 @@ def _physics(raw: Mapping, where: str, base: SimConfig) -> SimConfig:
 
 def check_rates(config: SimConfig, where: str = 'simulator') -> SimConfig:
     """Return the config if the physics rate is an integer multiple of the control rate."""
-    ratio = config.physics_rate_hz / config.control_rate_hz
-    if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
+    if not is_integer_multiple(config.physics_rate_hz, config.control_rate_hz):
         raise _fail(where, 'physics_rate_hz', f'must be an integer multiple of '
                     f'control_rate_hz ({config.control_rate_hz}), got {config.physics_rate_hz}')
     return config
