@@ -77,11 +77,11 @@ class PlayerConfig:
     delay_s: float
     tick_s: float
     exit_when_done: bool
-    lockstep_topics: tuple = ()
-    lockstep_strict: bool = False
-    lockstep_trigger: str = ''
-    lockstep_timeout_s: float = 2.0
-    min_subscribers: int = 0
+    lockstep_topics: tuple
+    lockstep_strict: bool
+    lockstep_trigger: str
+    lockstep_timeout_s: float
+    min_subscribers: int
 
 
 def player_specs() -> list[ParamSpec]:

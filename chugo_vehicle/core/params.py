@@ -322,10 +322,10 @@ class ControllerSettings:
     reference_wait_s: float
     control_period_s: float
     max_wheel_speed_radps: float
-    stop_decel_radps2: float = 15.0
-    allocation: str = 'none'
-    traction_mu: float = DEFAULT_TRACTION_MU
-    configuration_timeout_s: float = 0.05
+    stop_decel_radps2: float
+    allocation: str
+    traction_mu: float
+    configuration_timeout_s: float
 
 
 def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \

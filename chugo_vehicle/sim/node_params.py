@@ -30,32 +30,32 @@ EPISODE_PARAMETERS = ('scenario', 'profile', 'seed', 'step_height_m', 'slope_ang
 
 @dataclass(frozen=True)
 class SimNodeParams:
-    """The node's validated parameters."""
+    """The node's validated parameters (defaults: :data:`SPECS`)."""
 
-    scenario: str = 'step'
-    profile: str = 'paper'
-    mode: str = 'lockstep'
-    seed: int = 0
-    control_rate_hz: float = 100.0
-    physics_rate_hz: float = 300.0
-    lockstep_timeout_s: float = 2.0
-    graph_wait_s: float = 5.0
-    min_subscribers: int = 1
-    min_analog_subscribers: int = 1
-    min_truth_subscribers: int = 0
-    lockstep_cmd_period_s: float = 0.0
-    step_height_m: float | None = None
-    slope_angle_deg: float | None = None
-    slope_height_m: float | None = None
-    wheel_model: str | None = None
-    wheel_mu_static: float | None = None
-    wheel_mu_kinetic: float | None = None
-    gui: bool = False
-    exit_on_end: bool = True
-    sim_config_file: str | None = None
-    scenarios_file: str | None = None
-    interface: str = 'native'
-    command_topic: str = 'effort_controller/commands'
+    scenario: str
+    profile: str
+    mode: str
+    seed: int
+    control_rate_hz: float
+    physics_rate_hz: float
+    lockstep_timeout_s: float
+    graph_wait_s: float
+    min_subscribers: int
+    min_analog_subscribers: int
+    min_truth_subscribers: int
+    lockstep_cmd_period_s: float
+    step_height_m: float | None
+    slope_angle_deg: float | None
+    slope_height_m: float | None
+    wheel_model: str | None
+    wheel_mu_static: float | None
+    wheel_mu_kinetic: float | None
+    gui: bool
+    exit_on_end: bool
+    sim_config_file: str | None
+    scenarios_file: str | None
+    interface: str
+    command_topic: str
 
 
 #: The node's parameters: nodes/vehicle_sim.py declares them (nodes/_common.declare_all).
