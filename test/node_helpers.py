@@ -1,19 +1,38 @@
-"""A probe node for node tests: publish inputs, collect outputs, set parameters over DDS."""
+"""Node-test helpers: a probe node, joint names, message builders, the nodes' command line.
+
+The probe publishes inputs, collects outputs, waits for stamps and sets parameters over DDS;
+its waits use conftest.wait_for, the suite's one waiting loop.
+"""
 from __future__ import annotations
 
+import math
+from pathlib import Path
 import time
 
 from builtin_interfaces.msg import Time
+from conftest import wait_for
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                  reliability=ReliabilityPolicy.RELIABLE)
 
-CONFIG_ARGS = ('--ros-args', '--params-file')
+CONTROLLER_YAML = Path(__file__).resolve().parent.parent / 'config' / 'controller.yaml'
+#: The package's wheel joint names (docs/interfaces.md) and body configuration names.
+WHEELS = [f'wheel_{i}' for i in range(1, 8)]
+CONFIG_NAMES = ['theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front']
+
+
+def controller_args(*overrides: str) -> list[str]:
+    """Return a control node's arguments: config/controller.yaml, then ``-p`` overrides."""
+    args = ['--ros-args', '--params-file', str(CONTROLLER_YAML)]
+    for item in overrides:
+        args += ['-p', item]
+    return args
 
 
 def stamp(t_s: float) -> Time:
@@ -25,6 +44,18 @@ def stamp(t_s: float) -> Time:
 def stamp_s(msg) -> float:
     """Return a message's header stamp in seconds."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def joint_state(t: float, velocity=None, position=None, names=WHEELS) -> JointState:
+    """Return a JointState stamped ``t`` [s] with the given names and values."""
+    msg = JointState()
+    msg.header.stamp = stamp(t)
+    msg.name = list(names)
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
+    if position is not None:
+        msg.position = [float(v) for v in position]
+    return msg
 
 
 class Probe:
@@ -57,12 +88,17 @@ class Probe:
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
         """Spin until ``predicate()`` holds; return whether it did."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return bool(predicate())
+        return wait_for(predicate, timeout, lambda: self.executor.spin_once(timeout_sec=0.01))
+
+    def message_at(self, topic: str, t: float, timeout: float = 5.0):
+        """Spin until a message stamped ``t`` [s] is collected on ``topic``; return it or None."""
+        box = self.received[topic]
+
+        def find():
+            return next((m for m in box if math.isclose(stamp_s(m), t, rel_tol=1e-6)), None)
+
+        self.spin_until(lambda: find() is not None, timeout)
+        return find()
 
     def wait_for_subscribers(self, topics, timeout: float = 15.0) -> bool:
         """Wait until every publisher of ``topics`` has a subscriber (the node is up)."""

@@ -42,11 +42,9 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
                                                    tmp_path):
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
-    from node_helpers import Probe
+    from node_helpers import controller_args, Probe
     from sensor_msgs.msg import JointState
-    params = str(repo_root / 'config' / 'controller.yaml')
-    node_args = {name: ['--ros-args', '--params-file', params, '-p', 'use_sim_time:=true']
-                 for name in CONTROL}
+    node_args = {name: controller_args('use_sim_time:=true') for name in CONTROL}
     procs = {name: node_process(name, *argv) for name, argv in node_args.items()}
     bag = tmp_path / 'bag'
     recorder = node_process('bag_recorder', '--ros-args', '-p', f'output:={bag}',

@@ -6,33 +6,11 @@ the node keeps (or resumes) answering, never replays old stamps and brakes to re
 """
 from __future__ import annotations
 
+from node_helpers import CONFIG_NAMES, controller_args, joint_state
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
-
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
-CONFIG_NAMES = ['theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front']
-
-
-def _joint_state(t, velocity=None, position=None, names=WHEELS):
-    from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    msg = JointState()
-    msg.header.stamp = stamp(t)
-    msg.name = list(names)
-    if velocity is not None:
-        msg.velocity = [float(v) for v in velocity]
-    if position is not None:
-        msg.position = [float(v) for v in position]
-    return msg
-
-
-def _params(repo_root, *overrides):
-    args = ['--ros-args', '--params-file', str(repo_root / 'config' / 'controller.yaml')]
-    for item in overrides:
-        args += ['-p', item]
-    return args
 
 
 def _stamps(box):
@@ -42,11 +20,11 @@ def _stamps(box):
 
 # ---------------------------------------------------------------- traction_controller
 @pytest.fixture
-def controller(ros_context, node_process, repo_root):
+def controller(ros_context, node_process):
     """Start traction_controller without the lockstep wait (the probe paces samples)."""
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('traction_controller', *_params(repo_root, 'reference_wait_s:=0.0'))
+    node_process('traction_controller', *controller_args('reference_wait_s:=0.0'))
     probe = Probe(ros_context)
     probe.publisher(JointState, 'wheel_references')
     probe.publisher(JointState, 'wheel_states')
@@ -58,19 +36,17 @@ def controller(ros_context, node_process, repo_root):
 
 
 def _answer(probe, t, timeout=3.0):
-    from node_helpers import stamp_s
-    box = probe.received['wheel_effort_commands']
-    probe.spin_until(lambda: any(stamp_s(m) == pytest.approx(t) for m in box), timeout)
-    return next((np.array(m.effort) for m in box if stamp_s(m) == pytest.approx(t)), None)
+    answer = probe.message_at('wheel_effort_commands', t, timeout)
+    return None if answer is None else np.array(answer.effort)
 
 
 def _step(probe, t, ref, omega, ref_t=None, timeout=3.0):
     """Send a reference (stamped ``ref_t``, default t − 0.01) and the sample at t."""
     if ref is not None:
         probe.publisher(None, 'wheel_references').publish(
-            _joint_state(t - 0.01 if ref_t is None else ref_t, ref))
+            joint_state(t - 0.01 if ref_t is None else ref_t, ref))
         probe.spin(0.02)
-    probe.publisher(None, 'wheel_states').publish(_joint_state(t, omega))
+    probe.publisher(None, 'wheel_states').publish(joint_state(t, omega))
     return _answer(probe, t, timeout)
 
 
@@ -92,7 +68,7 @@ def _primed(probe, t0, ref):
 def test_one_zero_stamp_does_not_switch_traction_off(controller, topic):
     ref = np.ones(7)
     t = _primed(controller, 100.0, ref)
-    controller.publisher(None, topic).publish(_joint_state(0.0, np.ones(7)))
+    controller.publisher(None, topic).publish(joint_state(0.0, np.ones(7)))
     controller.spin(0.05)
     answers = _drive(controller, t + 0.01, 20, ref)
     good = [a for a in answers if a is not None and np.all(a > 0.0)]
@@ -104,7 +80,7 @@ def test_references_resume_after_a_six_second_outage(controller):
     t = _primed(controller, 100.0, ref)
     for k in range(1, 61):                        # 6 s of wheel samples, no references
         controller.publisher(None, 'wheel_states').publish(
-            _joint_state(t + 0.1 * k, np.zeros(7)))
+            joint_state(t + 0.1 * k, np.zeros(7)))
         controller.spin(0.01)
     t += 6.0
     answers = _drive(controller, t + 0.01, 15, -ref)
@@ -126,11 +102,11 @@ def test_stale_references_brake_the_wheels_to_rest(controller):
 
 
 # ---------------------------------------------------------------- reference_generator
-def test_zero_stamped_body_configuration_is_dropped(ros_context, node_process, repo_root):
+def test_zero_stamped_body_configuration_is_dropped(ros_context, node_process):
     from geometry_msgs.msg import Twist
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('reference_generator', *_params(repo_root))
+    node_process('reference_generator', *controller_args())
     probe = Probe(ros_context)
     try:
         probe.publisher(Twist, 'cmd_vel')
@@ -143,12 +119,12 @@ def test_zero_stamped_body_configuration_is_dropped(ros_context, node_process, r
         pub = probe.publisher(None, 'body_configuration')
         for k in range(10):
             probe.publisher(None, 'cmd_vel').publish(cmd)
-            pub.publish(_joint_state(5.0 + 0.01 * k, position=q, names=CONFIG_NAMES))
+            pub.publish(joint_state(5.0 + 0.01 * k, position=q, names=CONFIG_NAMES))
             probe.spin(0.02)
-        pub.publish(_joint_state(0.0, position=q, names=CONFIG_NAMES))
+        pub.publish(joint_state(0.0, position=q, names=CONFIG_NAMES))
         for k in range(10, 30):
             probe.publisher(None, 'cmd_vel').publish(cmd)
-            pub.publish(_joint_state(5.0 + 0.01 * k, position=q, names=CONFIG_NAMES))
+            pub.publish(joint_state(5.0 + 0.01 * k, position=q, names=CONFIG_NAMES))
             probe.spin(0.02)
         probe.spin_until(lambda: len(box) >= 29, 5.0)
         stamps = _stamps(box)
@@ -161,11 +137,10 @@ def test_zero_stamped_body_configuration_is_dropped(ros_context, node_process, r
 
 # ---------------------------------------------------------------- sensor_bridge
 @pytest.mark.parametrize('jump_s', [3.0, 1000.0])
-def test_sensor_bridge_single_jump_ahead_is_dropped(ros_context, node_process, repo_root,
-                                                    jump_s):
+def test_sensor_bridge_single_jump_ahead_is_dropped(ros_context, node_process, jump_s):
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('sensor_bridge', *_params(repo_root))
+    node_process('sensor_bridge', *controller_args())
     probe = Probe(ros_context)
     try:
         pub = probe.publisher(JointState, 'analog_inputs')
@@ -176,8 +151,8 @@ def test_sensor_bridge_single_jump_ahead_is_dropped(ros_context, node_process, r
         for k in range(40):
             t = 100.0 + 0.01 * k
             if k == 20:
-                pub.publish(_joint_state(t + jump_s, position=[2.5] * 4, names=names))
-            pub.publish(_joint_state(t, position=[2.5] * 4, names=names))
+                pub.publish(joint_state(t + jump_s, position=[2.5] * 4, names=names))
+            pub.publish(joint_state(t, position=[2.5] * 4, names=names))
             sent.append(round(t, 6))
             probe.spin(0.005)
         probe.spin_until(lambda: len(box) >= 40, 5.0)
@@ -189,12 +164,11 @@ def test_sensor_bridge_single_jump_ahead_is_dropped(ros_context, node_process, r
 
 
 # ---------------------------------------------------------------- body_estimator
-def test_body_estimator_zero_and_small_jump_never_replay(ros_context, node_process,
-                                                         repo_root):
+def test_body_estimator_zero_and_small_jump_never_replay(ros_context, node_process):
     from geometry_msgs.msg import Vector3Stamped
     from node_helpers import Probe, stamp
     from sensor_msgs.msg import JointState
-    node_process('body_estimator', *_params(repo_root))
+    node_process('body_estimator', *controller_args())
     probe = Probe(ros_context)
     try:
         for topic in ('passive_joint_states', 'wheel_states'):
@@ -206,11 +180,11 @@ def test_body_estimator_zero_and_small_jump_never_replay(ros_context, node_proce
 
         def triplet(t):
             probe.publisher(None, 'passive_joint_states').publish(
-                _joint_state(t, [0.0, 0.0], [0.0, 0.0], names=['joint_1', 'joint_2']))
+                joint_state(t, [0.0, 0.0], [0.0, 0.0], names=['joint_1', 'joint_2']))
             tilt = Vector3Stamped()
             tilt.header.stamp = stamp(t)
             probe.publisher(None, 'body_tilt').publish(tilt)
-            wheels = _joint_state(t, np.zeros(7), np.zeros(7))
+            wheels = joint_state(t, np.zeros(7), np.zeros(7))
             probe.publisher(None, 'wheel_states').publish(wheels)
             probe.spin(0.01)
 

@@ -76,13 +76,12 @@ def test_reset_episode_refuses_an_unknown_scenario(ros_context, node_process):
     assert 'Traceback' not in err
 
 
-def test_control_node_reset_accepts_a_new_timeline(ros_context, node_process, repo_root):
+def test_control_node_reset_accepts_a_new_timeline(ros_context, node_process):
     """Without ~/reset a step back by 0.5 s is dropped (stamp policy); after it, accepted."""
     from geometry_msgs.msg import Vector3Stamped
-    from node_helpers import Probe, stamp, stamp_s
+    from node_helpers import controller_args, Probe, stamp, stamp_s
     from sensor_msgs.msg import JointState
-    proc = node_process('sensor_bridge', '--ros-args', '--params-file',
-                        str(repo_root / 'config' / 'controller.yaml'))
+    proc = node_process('sensor_bridge', *controller_args())
     probe = Probe(ros_context, 'reset_probe')
     try:
         pub = probe.publisher(JointState, 'analog_inputs')

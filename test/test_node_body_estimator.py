@@ -3,24 +3,22 @@ from __future__ import annotations
 
 import math
 
+from node_helpers import controller_args, joint_state
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
 
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
-
 
 @pytest.fixture
-def estimator(ros_context, node_process, repo_root):
+def estimator(ros_context, node_process):
     """Start body_estimator; yield a wired probe."""
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
     from nav_msgs.msg import Odometry
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('body_estimator', '--ros-args', '--params-file',
-                 str(repo_root / 'config' / 'controller.yaml'))
+    node_process('body_estimator', *controller_args())
     probe = Probe(ros_context)
     probe.publisher(JointState, 'passive_joint_states')
     probe.publisher(Vector3Stamped, 'body_tilt')
@@ -44,20 +42,11 @@ def _forward_wheels(prototype, speed_mps):
 def _publish_sample(probe, t, theta_a, theta_b, omega, tilt_t=None):
     from geometry_msgs.msg import Vector3Stamped
     from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    joints = JointState()
-    joints.header.stamp = stamp(t)
-    joints.name = ['joint_1', 'joint_2']
-    joints.position = [float(theta_a), 0.0]
-    joints.velocity = [0.0, 0.0]
+    joints = joint_state(t, [0.0, 0.0], [theta_a, 0.0], names=['joint_1', 'joint_2'])
     tilt = Vector3Stamped()
     tilt.header.stamp = stamp(t if tilt_t is None else tilt_t)
     tilt.vector.y = -float(theta_b)           # REP-103 pitch = −θb
-    wheels = JointState()
-    wheels.header.stamp = stamp(t)
-    wheels.name = list(WHEELS)
-    wheels.position = [0.0] * 7
-    wheels.velocity = [float(w) for w in omega]
+    wheels = joint_state(t, omega, [0.0] * 7)
     probe.publisher(None, 'passive_joint_states').publish(joints)
     probe.publisher(None, 'body_tilt').publish(tilt)
     probe.publisher(None, 'wheel_states').publish(wheels)

@@ -4,23 +4,19 @@ from __future__ import annotations
 import math
 import time
 
+from node_helpers import CONFIG_NAMES, controller_args, joint_state
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
 
-NAMES = ['theta_a', 'theta_b', 'alpha_rear', 'alpha_middle', 'alpha_front']
 
-
-def _start(ros_context, node_process, repo_root, *overrides):
+def _start(ros_context, node_process, *overrides):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist, TwistStamped
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    args = ['--ros-args', '--params-file', str(repo_root / 'config' / 'controller.yaml')]
-    for o in overrides:
-        args += ['-p', o]
-    node_process('reference_generator', *args)
+    node_process('reference_generator', *controller_args(*overrides))
     probe = Probe(ros_context)
     stamped = 'use_stamped_cmd_vel:=true' in overrides
     probe.publisher(TwistStamped if stamped else Twist, 'cmd_vel')
@@ -35,21 +31,15 @@ def _start(ros_context, node_process, repo_root, *overrides):
 
 
 @pytest.fixture
-def generator(ros_context, node_process, repo_root):
+def generator(ros_context, node_process):
     """Start the reference generator with the proposed model."""
-    probe = _start(ros_context, node_process, repo_root)
+    probe = _start(ros_context, node_process)
     yield probe
     probe.close()
 
 
-def _config(t, q, names=NAMES):
-    from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    msg = JointState()
-    msg.header.stamp = stamp(t)
-    msg.name = list(names)
-    msg.position = [float(v) for v in q]
-    return msg
+def _config(t, q, names=CONFIG_NAMES):
+    return joint_state(t, position=q, names=names)
 
 
 def _twist(vx=0.0, vy=0.0, wz=0.0):
@@ -60,11 +50,8 @@ def _twist(vx=0.0, vy=0.0, wz=0.0):
 
 
 def _reference_for(probe, t, q, topic='body_configuration', timeout=5.0):
-    from node_helpers import stamp_s
-    box = probe.received['wheel_references']
     probe.publisher(None, topic).publish(_config(t, q))
-    ok = probe.spin_until(lambda: any(stamp_s(m) == pytest.approx(t) for m in box), timeout)
-    return next((m for m in box if stamp_s(m) == pytest.approx(t)), None) if ok else None
+    return probe.message_at('wheel_references', t, timeout)
 
 
 def test_proposed_references_follow_k_of_q(generator, prototype):
@@ -99,7 +86,7 @@ def test_cmd_vel_timeout_gives_zero_references(generator):
 @pytest.mark.parametrize('bad', [
     _config(7.01, [math.nan, 0, 0, 0, 0]),
     _config(7.01, [0, 0, 0, 0]),
-    _config(7.01, [0] * 5, names=NAMES[:4] + ['alpha_bogus']),
+    _config(7.01, [0] * 5, names=CONFIG_NAMES[:4] + ['alpha_bogus']),
     _config(7.01, [0, 0, 0, 0, 50.0]),
 ])
 def test_garbage_configuration_is_dropped(generator, bad):
@@ -117,10 +104,9 @@ def test_garbage_configuration_is_dropped(generator, bad):
     assert good is not None and max(abs(v) for v in good.velocity) > 1.0
 
 
-def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_root,
-                                               prototype):
+def test_fixed_model_ignores_the_configuration(ros_context, node_process, prototype):
     from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
-    probe = _start(ros_context, node_process, repo_root, 'model:=fixed')
+    probe = _start(ros_context, node_process, 'model:=fixed')
     try:
         probe.publisher(None, 'cmd_vel').publish(_twist(0.25))
         probe.spin(0.1)
@@ -148,10 +134,10 @@ def test_fixed_model_ignores_the_configuration(ros_context, node_process, repo_r
         probe.close()
 
 
-def test_twist_stamped_and_limits(ros_context, node_process, repo_root, prototype):
+def test_twist_stamped_and_limits(ros_context, node_process, prototype):
     from geometry_msgs.msg import TwistStamped
     from chugo_vehicle.core.kinematics import Kinematics
-    probe = _start(ros_context, node_process, repo_root, 'use_stamped_cmd_vel:=true',
+    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
                    'max_linear_velocity_mps:=0.1')
     try:
         pub = probe.publisher(TwistStamped, 'cmd_vel')
@@ -167,12 +153,12 @@ def test_twist_stamped_and_limits(ros_context, node_process, repo_root, prototyp
 
 
 def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
-        ros_context, node_process, repo_root, prototype):
+        ros_context, node_process, prototype):
     """A TwistStamped stamped s is used from the first sample after s, whenever it came."""
     from geometry_msgs.msg import TwistStamped
     from node_helpers import stamp
     from chugo_vehicle.core.kinematics import Kinematics
-    probe = _start(ros_context, node_process, repo_root, 'use_stamped_cmd_vel:=true')
+    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true')
     try:
         flat = [0.0] * 5
         first = _reference_for(probe, 20.0, flat)          # no command yet: zero
@@ -194,13 +180,13 @@ def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
 
 
 def test_near_singular_configuration_is_bounded_and_reported(ros_context, node_process,
-                                                             repo_root, prototype):
+                                                             prototype):
     """The paper's unclipped K(q) (alpha_max_rad = π/2) at a face: bounded and reported."""
     from node_helpers import diagnostic_values
     from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics
     q = [0.0, 0.0, 0.0, 0.0, math.pi / 2]          # front axle straight up a step face
     assert Kinematics(prototype).inverse(BodyConfiguration(*q)).near_singular
-    generator = _start(ros_context, node_process, repo_root,
+    generator = _start(ros_context, node_process,
                        f'alpha_max_rad:={math.pi / 2!r}')
     try:
         generator.publisher(None, 'cmd_vel').publish(_twist(0.25))

@@ -3,20 +3,20 @@ from __future__ import annotations
 
 import math
 
+from node_helpers import controller_args, joint_state
 import pytest
 
 pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
-def bridge(ros_context, node_process, repo_root):
+def bridge(ros_context, node_process):
     """Start sensor_bridge; yield a probe wired to its topics."""
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    proc = node_process('sensor_bridge', '--ros-args', '--params-file',
-                        str(repo_root / 'config' / 'controller.yaml'))
+    proc = node_process('sensor_bridge', *controller_args())
     probe = Probe(ros_context)
     probe.publisher(JointState, 'analog_inputs')
     probe.collect(JointState, 'passive_joint_states')
@@ -29,13 +29,7 @@ def bridge(ros_context, node_process, repo_root):
 
 
 def _analog(t, volts, names=('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')):
-    from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    msg = JointState()
-    msg.header.stamp = stamp(t)
-    msg.name = list(names)
-    msg.position = [float(v) for v in volts]
-    return msg
+    return joint_state(t, position=volts, names=names)
 
 
 def _volts(theta_a, roll_joint, pitch, roll):

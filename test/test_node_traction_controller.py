@@ -4,12 +4,11 @@ from __future__ import annotations
 import math
 import time
 
+from node_helpers import CONFIG_NAMES, controller_args, joint_state, WHEELS
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
-
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
 
 
 def _gains(repo_root):
@@ -21,13 +20,12 @@ def _gains(repo_root):
 
 
 @pytest.fixture
-def controller(ros_context, node_process, repo_root):
+def controller(ros_context, node_process):
     """Start traction_controller with the project's config; yield a wired probe."""
     from diagnostic_msgs.msg import DiagnosticArray
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('traction_controller', '--ros-args', '--params-file',
-                 str(repo_root / 'config' / 'controller.yaml'))
+    node_process('traction_controller', *controller_args())
     probe = Probe(ros_context)
     probe.publisher(JointState, 'wheel_references')
     probe.publisher(JointState, 'wheel_states')
@@ -39,29 +37,12 @@ def controller(ros_context, node_process, repo_root):
     probe.close()
 
 
-def _joint_state(t, velocity, names=WHEELS):
-    from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    msg = JointState()
-    msg.header.stamp = stamp(t)
-    msg.name = list(names)
-    msg.velocity = [float(v) for v in velocity]
-    return msg
-
-
-def _answer(probe, t, timeout=5.0):
-    from node_helpers import stamp_s
-    box = probe.received['wheel_effort_commands']
-    ok = probe.spin_until(lambda: any(stamp_s(m) == pytest.approx(t) for m in box), timeout)
-    return next((m for m in box if stamp_s(m) == pytest.approx(t)), None) if ok else None
-
-
 def _step(probe, t, ref, omega):
     """Send the reference for the previous sample, then the sample at t; return the answer."""
-    probe.publisher(None, 'wheel_references').publish(_joint_state(t - 0.01, ref))
+    probe.publisher(None, 'wheel_references').publish(joint_state(t - 0.01, ref))
     probe.spin(0.05)     # separate topics: let the reference arrive first
-    probe.publisher(None, 'wheel_states').publish(_joint_state(t, omega))
-    return _answer(probe, t)
+    probe.publisher(None, 'wheel_states').publish(joint_state(t, omega))
+    return probe.message_at('wheel_effort_commands', t)
 
 
 def _prime(probe, t, ref, timeout=20.0):
@@ -116,14 +97,14 @@ def test_common_saturation_keeps_direction(controller, prototype, repo_root):
 def test_missing_or_stale_reference_gives_zero_torque(controller):
     from node_helpers import diagnostic_values
     pub = controller.publisher(None, 'wheel_states')
-    pub.publish(_joint_state(30.0, np.ones(7)))          # no reference at all
-    answer = _answer(controller, 30.0)
+    pub.publish(joint_state(30.0, np.ones(7)))          # no reference at all
+    answer = controller.message_at('wheel_effort_commands', 30.0)
     assert answer is not None and np.all(np.array(answer.effort) == 0.0)
     ref_pub = controller.publisher(None, 'wheel_references')
-    ref_pub.publish(_joint_state(30.5, np.ones(7)))
+    ref_pub.publish(joint_state(30.5, np.ones(7)))
     controller.spin(0.05)
-    pub.publish(_joint_state(31.0, np.zeros(7)))         # reference 0.5 s old > 0.05 s
-    answer = _answer(controller, 31.0)
+    pub.publish(joint_state(31.0, np.zeros(7)))         # reference 0.5 s old > 0.05 s
+    answer = controller.message_at('wheel_effort_commands', 31.0)
     assert answer is not None and np.all(np.array(answer.effort) == 0.0)
     diags = controller.received['diagnostics']
     assert controller.spin_until(lambda: int(diagnostic_values(
@@ -132,17 +113,17 @@ def test_missing_or_stale_reference_gives_zero_torque(controller):
 
 
 @pytest.mark.parametrize('bad', [
-    _joint_state(40.01, [math.nan] + [0.0] * 6),
-    _joint_state(40.01, [0.0] * 6, names=WHEELS[:6]),
-    _joint_state(40.01, [0.0] * 7, names=WHEELS[:6] + ['wheel_99']),
-    _joint_state(40.01, [1e9] * 7),
+    joint_state(40.01, [math.nan] + [0.0] * 6),
+    joint_state(40.01, [0.0] * 6, names=WHEELS[:6]),
+    joint_state(40.01, [0.0] * 7, names=WHEELS[:6] + ['wheel_99']),
+    joint_state(40.01, [1e9] * 7),
 ])
 def test_garbage_wheel_states_are_not_answered(controller, bad):
     from node_helpers import diagnostic_values
-    controller.publisher(None, 'wheel_references').publish(_joint_state(40.0, np.ones(7)))
+    controller.publisher(None, 'wheel_references').publish(joint_state(40.0, np.ones(7)))
     controller.spin(0.02)
     controller.publisher(None, 'wheel_states').publish(bad)
-    assert _answer(controller, 40.01, timeout=1.0) is None
+    assert controller.message_at('wheel_effort_commands', 40.01, timeout=1.0) is None
     good = _step(controller, 40.02, np.ones(7), np.zeros(7))
     assert good is not None and np.all(np.isfinite(good.effort))
     diags = controller.received['diagnostics']
@@ -185,13 +166,12 @@ def test_silent_wheel_states_give_one_zero_torque_command(controller):
 
 
 @pytest.fixture
-def load_controller(ros_context, node_process, repo_root):
+def load_controller(ros_context, node_process):
     """Start traction_controller with ``allocation:=load`` (the traction mode)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from node_helpers import Probe
     from sensor_msgs.msg import JointState
-    node_process('traction_controller', '--ros-args', '--params-file',
-                 str(repo_root / 'config' / 'controller.yaml'), '-p', 'allocation:=load')
+    node_process('traction_controller', *controller_args('allocation:=load'))
     probe = Probe(ros_context)
     probe.publisher(JointState, 'wheel_references')
     probe.publisher(JointState, 'wheel_states')
@@ -203,17 +183,6 @@ def load_controller(ros_context, node_process, repo_root):
     assert probe.wait_for_publishers(['wheel_effort_commands'])
     yield probe
     probe.close()
-
-
-def _configuration(t, values):
-    from node_helpers import stamp
-    from sensor_msgs.msg import JointState
-    from chugo_vehicle.core.kinematics import BodyConfiguration
-    msg = JointState()
-    msg.header.stamp = stamp(t)
-    msg.name = list(BodyConfiguration.NAMES)
-    msg.position = [float(v) for v in values]
-    return msg
 
 
 def test_load_allocation_matches_the_core(load_controller, prototype, repo_root):
@@ -239,7 +208,8 @@ def test_load_allocation_matches_the_core(load_controller, prototype, repo_root)
     moved = 0.0
     for k in range(1, 4):
         t = 60.0 + 0.01 * k
-        probe.publisher(None, 'body_configuration').publish(_configuration(t - 0.01, q))
+        probe.publisher(None, 'body_configuration').publish(
+            joint_state(t - 0.01, position=q, names=CONFIG_NAMES))
         answer = _step(probe, t, ref, np.zeros(7))
         assert answer is not None
         raw = core.update(ref, np.zeros(7), 0.01).raw_torque_nm

@@ -79,9 +79,9 @@ BLOCKS = list(_yaml_blocks())
 
 def test_every_control_node_and_the_simulator_have_a_block():
     """The four control nodes (controller.yaml) and vehicle_sim (sim.yaml) are configured."""
-    assert {node for _, node, _ in BLOCKS} == {'sensor_bridge', 'body_estimator',
-                                              'reference_generator', 'traction_controller',
-                                              'vehicle_sim'}
+    configured = {node for _, node, _ in BLOCKS}
+    assert configured == {'sensor_bridge', 'body_estimator', 'reference_generator',
+                          'traction_controller', 'vehicle_sim'}
 
 
 @pytest.mark.parametrize('file, node, block', BLOCKS, ids=[f'{f}:{n}' for f, n, _ in BLOCKS])

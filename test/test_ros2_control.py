@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 from conftest import SESSION_DOMAIN_ID
+from node_helpers import controller_args, WHEELS
 import numpy as np
 import pytest
 
@@ -16,7 +17,6 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.ros2_control import (command_order, effort_array, JointMap,
                                              parse_effort_array, tilt_from_quaternion)
 
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
 ROBOT_WHEELS = [f'drive_{i}_joint' for i in range(1, 8)]     # a URDF's own names
 ROBOT_PASSIVE = ['pitch_joint', 'roll_joint']
 
@@ -88,21 +88,19 @@ def _imu(t, pitch, scale=1.0):
 
 
 @pytest.mark.ros
-def test_bridge_and_controller_speak_ros2_control(ros_context, node_process, repo_root):
+def test_bridge_and_controller_speak_ros2_control(ros_context, node_process):
     """Mapped feedback in, labelled arrays out; bad samples dropped, then zero torque."""
     from geometry_msgs.msg import Vector3Stamped
     from node_helpers import Probe, stamp
     from sensor_msgs.msg import Imu, JointState
     from std_msgs.msg import Float64MultiArray
-    params = str(repo_root / 'config' / 'controller.yaml')
     wheels = f'wheel_joint_names:={json.dumps(ROBOT_WHEELS)}'
-    bridge = node_process('sensor_bridge', '--ros-args', '--params-file', params,
-                          '-p', 'interface:=ros2_control', '-p', wheels,
-                          '-p', f'passive_joint_names:={json.dumps(ROBOT_PASSIVE)}')
-    controller = node_process('traction_controller', '--ros-args', '--params-file', params,
-                              '-p', 'effort_array_topic:=effort_controller/commands',
-                              '-p', wheels,
-                              '-p', f'command_joints:={json.dumps(ROBOT_WHEELS[::-1])}')
+    bridge = node_process('sensor_bridge', *controller_args(
+        'interface:=ros2_control', wheels,
+        f'passive_joint_names:={json.dumps(ROBOT_PASSIVE)}'))
+    controller = node_process('traction_controller', *controller_args(
+        'effort_array_topic:=effort_controller/commands', wheels,
+        f'command_joints:={json.dumps(ROBOT_WHEELS[::-1])}'))
     probe = Probe(ros_context)
     js = probe.publisher(JointState, 'joint_states')
     imu = probe.publisher(Imu, 'imu')

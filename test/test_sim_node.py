@@ -4,12 +4,11 @@ from __future__ import annotations
 import time
 
 from conftest import wait_for
+from node_helpers import WHEELS
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.sim.node_params import DEFAULTS, validate
-
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
 
 
 def _defaults(**changes):
