@@ -267,14 +267,22 @@ class Diagnostics:
         self._pub.publish(self.build())
 
 
-def admit_stamp(guard: StampGuard, t: float, diag: Diagnostics, invalid_key: str,
-                out_of_order_key: str) -> Verdict | None:
-    """Ask a stream's guard about stamp ``t``: its verdict, or None for a dropped sample.
+def admit_sample(diag: Diagnostics, stream: str, guard: StampGuard,
+                 parse: Callable[[], tuple], invalid_key: str, out_of_order_key: str):
+    """Take one message of ``stream``: ``(t, values, verdict)``, or None if it is dropped.
 
-    A refused sample (``INVALID`` or ``DROP``) is counted under its key and warned about,
-    throttled (:meth:`Diagnostics.drop`); the caller returns on None and resets its stream
-    state on ``RESTART``.
+    The message is counted for the stream's rate, ``parse()`` returns its ``(t, values)`` or
+    raises ChugoError (garbage), then the stream's guard judges the stamp. A dropped message
+    (garbage or an ``INVALID`` stamp under ``invalid_key``, a ``DROP`` under
+    ``out_of_order_key``) is counted and warned about, throttled (:meth:`Diagnostics.drop`);
+    on ``RESTART`` the caller resets its stream state before using the values.
     """
+    diag.tick(stream)
+    try:
+        t, values = parse()
+    except ChugoError as exc:
+        diag.drop(invalid_key, str(exc))
+        return None
     verdict = guard.check(t)
     if verdict is Verdict.INVALID:
         diag.drop(invalid_key, guard.reason)
@@ -282,7 +290,7 @@ def admit_stamp(guard: StampGuard, t: float, diag: Diagnostics, invalid_key: str
     if verdict is Verdict.DROP:
         diag.drop(out_of_order_key, guard.reason)
         return None
-    return verdict
+    return t, values, verdict
 
 
 def float_array(values) -> array.array:

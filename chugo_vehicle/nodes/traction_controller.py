@@ -51,7 +51,7 @@ from chugo_vehicle.core.params import (command_joints_spec, command_specs, contr
 from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
-from chugo_vehicle.nodes._common import (admit_stamp, CONTROL_QOS, declare_all, Diagnostics,
+from chugo_vehicle.nodes._common import (admit_sample, CONTROL_QOS, declare_all, Diagnostics,
                                          ERROR, float_array, load_vehicle_param, named_values,
                                          offer_reset, OK, on_parameter_change, stamp_to_s,
                                          steady_clock, WARN)
@@ -141,17 +141,21 @@ class TractionController(Node):
             raise ChugoError(f'{field} beyond max_wheel_speed_radps')
         return t, values
 
+    @staticmethod
+    def _check_configuration(msg: JointState):
+        t = stamp_to_s(msg.header.stamp)
+        values = named_values(msg, BodyConfiguration.NAMES, 'position')
+        if np.max(np.abs(values)) > math.pi:
+            raise ChugoError('configuration angle beyond ±π')
+        return t, values
+
     def _on_reference(self, msg: JointState):
-        self.diag.tick('wheel_references')
-        try:
-            t, omega_ref = self._check(msg, 'velocity')
-        except ChugoError as exc:
-            self.diag.drop('bad_wheel_references', str(exc))
+        taken = admit_sample(self.diag, 'wheel_references', self._ref_stamps,
+                             lambda: self._check(msg, 'velocity'), 'bad_wheel_references',
+                             'out_of_order_references')
+        if taken is None:
             return
-        verdict = admit_stamp(self._ref_stamps, t, self.diag, 'bad_wheel_references',
-                              'out_of_order_references')
-        if verdict is None:
-            return
+        t, omega_ref, verdict = taken
         if verdict is Verdict.RESTART:
             self._refs.clear()             # a new timeline of references
             self.diag.count('reference_restarts')
@@ -161,19 +165,12 @@ class TractionController(Node):
 
     def _on_configuration(self, msg: JointState):
         """Keep the body configuration for the load allocation (stamp-matched on use)."""
-        self.diag.tick('body_configuration')
-        try:
-            t = stamp_to_s(msg.header.stamp)
-            values = named_values(msg, BodyConfiguration.NAMES, 'position')
-            if np.max(np.abs(values)) > math.pi:
-                raise ChugoError('configuration angle beyond ±π')
-        except ChugoError as exc:
-            self.diag.drop('bad_body_configuration', str(exc))
+        taken = admit_sample(self.diag, 'body_configuration', self._config_stamps,
+                             lambda: self._check_configuration(msg), 'bad_body_configuration',
+                             'out_of_order_configuration')
+        if taken is None:
             return
-        verdict = admit_stamp(self._config_stamps, t, self.diag, 'bad_body_configuration',
-                              'out_of_order_configuration')
-        if verdict is None:
-            return
+        t, values, verdict = taken
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
         self._configs.append((t, BodyConfiguration.from_sequence(values)))
@@ -205,16 +202,12 @@ class TractionController(Node):
                                       'common saturation only')
 
     def _on_wheels(self, msg: JointState):
-        self.diag.tick('wheel_states')
-        try:
-            t, omega = self._check(msg, 'velocity')
-        except ChugoError as exc:
-            self.diag.drop('bad_wheel_states', str(exc))
+        taken = admit_sample(self.diag, 'wheel_states', self._wheel_stamps,
+                             lambda: self._check(msg, 'velocity'), 'bad_wheel_states',
+                             'out_of_order_wheel_states')
+        if taken is None:
             return
-        verdict = admit_stamp(self._wheel_stamps, t, self.diag, 'bad_wheel_states',
-                              'out_of_order_wheel_states')
-        if verdict is None:
-            return
+        t, omega, verdict = taken
         if verdict is Verdict.RESTART:
             self._restart()
         self._last_arrival = time.monotonic()
