@@ -46,6 +46,7 @@ from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
+from chugo_vehicle.core.lockstep import inputs_ready, PendingSample
 from chugo_vehicle.core.params import (command_joints_spec, command_specs, controller_settings,
                                        controller_specs)
 from chugo_vehicle.core.pid import ControlStep, WheelPid
@@ -84,7 +85,7 @@ class TractionController(Node):
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
-        self._pending = None               # (t, ω, header, deadline [monotonic s])
+        self._pending: PendingSample | None = None   # a sample waiting for its reference
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
         self._last_answered_ns = None      # stamp of the last answered sample [ns]
@@ -160,8 +161,8 @@ class TractionController(Node):
             self._refs.clear()             # a new timeline of references
             self.diag.count('reference_restarts')
         self._refs.append((t, omega_ref))
-        if self._pending is not None and self._reference_ready(self._pending[0]):
-            self._answer(*self._pending[:3])
+        if self._pending is not None and self._reference_ready(self._pending.t):
+            self._answer_pending()
 
     def _on_configuration(self, msg: JointState):
         """Keep the body configuration for the load allocation (stamp-matched on use)."""
@@ -174,8 +175,8 @@ class TractionController(Node):
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
         self._configs.append((t, BodyConfiguration.from_sequence(values)))
-        if self._pending is not None and self._reference_ready(self._pending[0]):
-            self._answer(*self._pending[:3])
+        if self._pending is not None and self._reference_ready(self._pending.t):
+            self._answer_pending()
 
     def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
         """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
@@ -214,15 +215,16 @@ class TractionController(Node):
         self._zeroed = False
         if self._pending is not None:      # a newer sample supersedes the wait
             self.diag.count('reference_late')
-            self._answer(*self._pending[:3])
+            self._answer_pending()
         prev = self._prev_sample_t
         self._prev_sample_t = t
         if prev is None or self.settings.reference_wait_s <= 0.0 or \
                 self._reference_ready(t, prev):
             self._answer(t, omega, msg.header)
         else:
-            self._pending = (t, omega, msg.header,
-                             time.monotonic() + self.settings.reference_wait_s, prev)
+            self._pending = PendingSample(t, omega, msg.header,
+                                          time.monotonic() + self.settings.reference_wait_s,
+                                          prev)
             self._wait_timer.reset()
 
     def reset_episode(self):
@@ -247,22 +249,22 @@ class TractionController(Node):
 
     def _reference_ready(self, t: float, prev: float | None = None) -> bool:
         """Return True if the reference for the sample before ``t`` is there."""
-        if prev is None:
-            prev = self._pending[4] if self._pending is not None else None
-        if prev is None:
-            return True
-        # allocation load: the configuration of that sample too (else, if both wait in the
-        # executor, the reference's callback could answer before the configuration's runs)
-        return any(prev <= rt < t for rt, _ in self._refs) and (
-            self.settings.allocation != 'load' or any(prev <= ct < t for ct, _ in self._configs))
+        if prev is None and self._pending is not None:
+            prev = self._pending.prev_t
+        return inputs_ready(self._refs, self._configs, t, prev,
+                            need_configuration=self.settings.allocation == 'load')
+
+    def _answer_pending(self):
+        pending = self._pending
+        self._answer(pending.t, pending.omega, pending.header)
 
     def _on_wait_timer(self):
         if self._pending is None:
             self._wait_timer.cancel()
             return
-        if time.monotonic() >= self._pending[3]:
+        if time.monotonic() >= self._pending.deadline_s:
             self.diag.count('reference_late')
-            self._answer(*self._pending[:3])
+            self._answer_pending()
 
     def _on_watchdog(self):
         if self._last_arrival is None or self._zeroed:
