@@ -16,10 +16,8 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import EstimatorSettings, SPEED_RULES
 from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
 from chugo_vehicle.core.pid import PidGains
-from chugo_vehicle.core.sensors import ChannelCalibration
+from chugo_vehicle.core.sensors import ChannelCalibration, CHANNELS
 from chugo_vehicle.core.validation import check_ranges, number, ParamSpec
-
-CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
 
 
 def _num(values: Mapping[str, Any], name: str, **bounds) -> float:

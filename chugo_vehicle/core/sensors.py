@@ -23,6 +23,9 @@ import math
 
 from chugo_vehicle.core.errors import ChugoError
 
+#: The I/O card's analog channels, in ``analog_inputs`` order (docs/interfaces.md).
+CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
+
 
 @dataclass(frozen=True)
 class ChannelCalibration:

@@ -12,7 +12,6 @@ import heapq
 import sys
 import time
 
-from builtin_interfaces.msg import Time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,7 +26,7 @@ from chugo_vehicle.bag.reader import open_bag
 from chugo_vehicle.bag.ros_adapter import to_rclpy
 from chugo_vehicle.bag.topics import resolve_topic
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes._common import declare_all
+from chugo_vehicle.nodes._common import declare_all, ns_to_stamp
 from chugo_vehicle.nodes._main import run_node
 
 LINGER_S = 0.5  # [s] kept alive after the last message so reliable deliveries complete
@@ -249,7 +248,7 @@ class BagPlayer(Node):
             if self.clock_publisher is not None and (self._last_clock_ns is None or
                                                      message.log_time_ns > self._last_clock_ns):
                 # only forwards: stamp_ordered() may hand out a slightly older log time
-                self.clock_publisher.publish(Clock(clock=_stamp(message.log_time_ns)))
+                self.clock_publisher.publish(Clock(clock=ns_to_stamp(message.log_time_ns)))
                 self._last_clock_ns = message.log_time_ns
             self._publishers_by_topic[message.topic].publish(message.data)
             self.published += 1
@@ -299,7 +298,7 @@ class BagPlayer(Node):
             self.published += 1
         if self.clock_publisher is not None and now >= self._next_clock_ns:
             bag_ns = self.playback.bag_time(now)
-            self.clock_publisher.publish(Clock(clock=_stamp(bag_ns)))
+            self.clock_publisher.publish(Clock(clock=ns_to_stamp(bag_ns)))
             self._next_clock_ns = now + int(1e9 / self.config.clock_rate_hz)
         self._report_problems()
         if self.playback.finished:
@@ -330,10 +329,6 @@ def stamp_ordered(messages, window: int = REORDER_WINDOW):
             yield heapq.heappop(heap)[2]
     while heap:
         yield heapq.heappop(heap)[2]
-
-
-def _stamp(ns: int) -> Time:
-    return Time(sec=int(ns // 10**9), nanosec=int(ns % 10**9))
 
 
 def main(args=None) -> int:

@@ -54,8 +54,8 @@ from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (admit_sample, CONTROL_QOS, declare_all, Diagnostics,
                                          ERROR, float_array, load_vehicle_param, named_values,
-                                         offer_reset, OK, on_parameter_change, stamp_to_s,
-                                         steady_clock, WARN)
+                                         offer_reset, OK, on_parameter_change, stamp_to_ns,
+                                         stamp_to_s, steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 
@@ -325,7 +325,7 @@ class TractionController(Node):
         msg = self._out
         msg.header.stamp = header.stamp
         msg.header.frame_id = header.frame_id
-        self._last_answered_ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+        self._last_answered_ns = stamp_to_ns(header.stamp)
         msg.effort = float_array(torque)
         self._pub.publish(msg)
         self._publish_array(torque)

@@ -17,12 +17,13 @@ from typing import Any, Mapping
 import yaml
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.sensors import CHANNELS
 from chugo_vehicle.core.validation import is_integer_multiple, mapping, number
 from chugo_vehicle.core.vehicle import LINKS, VehicleDescription
 from chugo_vehicle.sim.friction import FrictionPair
 from chugo_vehicle.sim.urdf import WHEEL_MODELS
 
-SENSOR_CHANNELS = ('pot_joint_1', 'pot_joint_2', 'tilt_1', 'tilt_2')
+SENSOR_CHANNELS = CHANNELS
 TERRAIN_TYPES = ('flat', 'step', 'slope')
 
 
