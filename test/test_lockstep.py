@@ -3,7 +3,7 @@ from chugo_vehicle.core.lockstep import inputs_ready
 
 
 def test_waits_for_the_reference_stamped_from_the_previous_sample():
-    """t = 0.02 needs a reference stamped in [0.01, 0.02); an older or a newer one is not it."""
+    """The sample at 0.02 needs a reference stamped in [0.01, 0.02): not older, not newer."""
     assert inputs_ready([], [], 0.02, None, False)            # the first sample never waits
     assert not inputs_ready([(0.0, None)], [], 0.02, 0.01, False)
     assert not inputs_ready([(0.02, None)], [], 0.02, 0.01, False)
