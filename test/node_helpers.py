@@ -139,6 +139,24 @@ class Probe:
         self.node.destroy_node()
 
 
+def wired_probe(context, inputs: dict, outputs: dict, extra_outputs: dict | None = None,
+                name: str = 'probe') -> Probe:
+    """Return a probe wired to the node under test, once the node has matched it.
+
+    :param inputs: topic → message type the probe publishes (waits for their subscribers).
+    :param outputs: topic → message type the probe collects (waits for their publishers).
+    :param extra_outputs: topics collected without waiting (``diagnostics``, say).
+    """
+    probe = Probe(context, name)
+    for topic, msg_type in inputs.items():
+        probe.publisher(msg_type, topic)
+    for topic, msg_type in {**outputs, **(extra_outputs or {})}.items():
+        probe.collect(msg_type, topic)
+    assert probe.wait_for_subscribers(list(inputs)), f'no subscriber of {list(inputs)}'
+    assert probe.wait_for_publishers(list(outputs)), f'no publisher of {list(outputs)}'
+    return probe
+
+
 def diagnostic_values(array_msgs, node_name: str) -> dict:
     """Return the key → value dict of the newest status of ``node_name``."""
     for msg in reversed(array_msgs):

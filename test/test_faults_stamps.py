@@ -6,7 +6,7 @@ the node keeps (or resumes) answering, never replays old stamps and brakes to re
 """
 from __future__ import annotations
 
-from node_helpers import CONFIG_NAMES, controller_args, joint_state
+from node_helpers import CONFIG_NAMES, controller_args, joint_state, wired_probe
 import numpy as np
 import pytest
 
@@ -22,15 +22,11 @@ def _stamps(box):
 @pytest.fixture
 def controller(ros_context, node_process):
     """Start traction_controller without the lockstep wait (the probe paces samples)."""
-    from node_helpers import Probe
     from sensor_msgs.msg import JointState
     node_process('traction_controller', *controller_args('reference_wait_s:=0.0'))
-    probe = Probe(ros_context)
-    probe.publisher(JointState, 'wheel_references')
-    probe.publisher(JointState, 'wheel_states')
-    probe.collect(JointState, 'wheel_effort_commands')
-    assert probe.wait_for_subscribers(['wheel_references', 'wheel_states'])
-    assert probe.wait_for_publishers(['wheel_effort_commands'])
+    probe = wired_probe(ros_context, dict.fromkeys(['wheel_references', 'wheel_states'],
+                                                   JointState),
+                        {'wheel_effort_commands': JointState})
     yield probe
     probe.close()
 

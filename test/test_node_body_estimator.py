@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from node_helpers import controller_args, joint_state
+from node_helpers import controller_args, joint_state, wired_probe
 import numpy as np
 import pytest
 
@@ -16,18 +16,12 @@ def estimator(ros_context, node_process):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
     from nav_msgs.msg import Odometry
-    from node_helpers import Probe
     from sensor_msgs.msg import JointState
     node_process('body_estimator', *controller_args())
-    probe = Probe(ros_context)
-    probe.publisher(JointState, 'passive_joint_states')
-    probe.publisher(Vector3Stamped, 'body_tilt')
-    probe.publisher(JointState, 'wheel_states')
-    probe.collect(JointState, 'body_configuration')
-    probe.collect(Odometry, 'odom')
-    probe.collect(DiagnosticArray, 'diagnostics')
-    assert probe.wait_for_subscribers(['passive_joint_states', 'body_tilt', 'wheel_states'])
-    assert probe.wait_for_publishers(['body_configuration', 'odom'])
+    probe = wired_probe(ros_context, {'passive_joint_states': JointState,
+                                      'body_tilt': Vector3Stamped, 'wheel_states': JointState},
+                        {'body_configuration': JointState, 'odom': Odometry},
+                        {'diagnostics': DiagnosticArray})
     yield probe
     probe.close()
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import time
 
-from node_helpers import CONFIG_NAMES, controller_args, joint_state
+from node_helpers import CONFIG_NAMES, controller_args, joint_state, wired_probe
 import numpy as np
 import pytest
 
@@ -14,20 +14,13 @@ pytestmark = pytest.mark.ros
 def _start(ros_context, node_process, *overrides):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist, TwistStamped
-    from node_helpers import Probe
     from sensor_msgs.msg import JointState
     node_process('reference_generator', *controller_args(*overrides))
-    probe = Probe(ros_context)
     stamped = 'use_stamped_cmd_vel:=true' in overrides
-    probe.publisher(TwistStamped if stamped else Twist, 'cmd_vel')
-    probe.publisher(JointState, 'body_configuration')
-    probe.publisher(JointState, 'sim/body_configuration')
-    probe.collect(JointState, 'wheel_references')
-    probe.collect(DiagnosticArray, 'diagnostics')
-    assert probe.wait_for_subscribers(['cmd_vel', 'body_configuration',
-                                       'sim/body_configuration'])
-    assert probe.wait_for_publishers(['wheel_references'])
-    return probe
+    return wired_probe(ros_context, {'cmd_vel': TwistStamped if stamped else Twist,
+                                     'body_configuration': JointState,
+                                     'sim/body_configuration': JointState},
+                       {'wheel_references': JointState}, {'diagnostics': DiagnosticArray})
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import time
 
-from node_helpers import CONFIG_NAMES, controller_args, joint_state, WHEELS
+from node_helpers import CONFIG_NAMES, controller_args, joint_state, WHEELS, wired_probe
 import numpy as np
 import pytest
 
@@ -23,16 +23,12 @@ def _gains(repo_root):
 def controller(ros_context, node_process):
     """Start traction_controller with the project's config; yield a wired probe."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from node_helpers import Probe
     from sensor_msgs.msg import JointState
     node_process('traction_controller', *controller_args())
-    probe = Probe(ros_context)
-    probe.publisher(JointState, 'wheel_references')
-    probe.publisher(JointState, 'wheel_states')
-    probe.collect(JointState, 'wheel_effort_commands')
-    probe.collect(DiagnosticArray, 'diagnostics')
-    assert probe.wait_for_subscribers(['wheel_references', 'wheel_states'])
-    assert probe.wait_for_publishers(['wheel_effort_commands'])
+    probe = wired_probe(ros_context, dict.fromkeys(['wheel_references', 'wheel_states'],
+                                                   JointState),
+                        {'wheel_effort_commands': JointState},
+                        {'diagnostics': DiagnosticArray})
     yield probe
     probe.close()
 
@@ -169,18 +165,11 @@ def test_silent_wheel_states_give_one_zero_torque_command(controller):
 def load_controller(ros_context, node_process):
     """Start traction_controller with ``allocation:=load`` (the traction mode)."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from node_helpers import Probe
     from sensor_msgs.msg import JointState
     node_process('traction_controller', *controller_args('allocation:=load'))
-    probe = Probe(ros_context)
-    probe.publisher(JointState, 'wheel_references')
-    probe.publisher(JointState, 'wheel_states')
-    probe.publisher(JointState, 'body_configuration')
-    probe.collect(JointState, 'wheel_effort_commands')
-    probe.collect(DiagnosticArray, 'diagnostics')
-    assert probe.wait_for_subscribers(['wheel_references', 'wheel_states',
-                                       'body_configuration'])
-    assert probe.wait_for_publishers(['wheel_effort_commands'])
+    probe = wired_probe(ros_context, dict.fromkeys(
+        ['wheel_references', 'wheel_states', 'body_configuration'], JointState),
+        {'wheel_effort_commands': JointState}, {'diagnostics': DiagnosticArray})
     yield probe
     probe.close()
 
