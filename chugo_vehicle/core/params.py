@@ -49,8 +49,6 @@ def bridge_specs() -> list[ParamSpec]:
     return specs
 
 
-#: sensor_bridge inputs: analog (the I/O card's analog_inputs) | ros2_control.
-BRIDGE_INTERFACES = ('analog', 'ros2_control')
 #: The package's wheel and passive joint names (docs/interfaces.md).
 WHEEL_NAMES = tuple(f'wheel_{i}' for i in range(1, 8))
 PASSIVE_JOINT_NAMES = ('joint_1', 'joint_2')
