@@ -4,16 +4,15 @@ from __future__ import annotations
 import time
 
 from conftest import wait_for
+from node_helpers import WHEELS
 import pytest
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.nodes.vehicle_sim import PARAMETERS, validate
-
-WHEELS = [f'wheel_{i}' for i in range(1, 8)]
+from chugo_vehicle.sim.node_params import DEFAULTS, validate
 
 
 def _defaults(**changes):
-    raw = {name: spec[0] for name, spec in PARAMETERS.items()}
+    raw = dict(DEFAULTS)
     raw.update(changes)
     return raw
 

@@ -18,8 +18,8 @@ ROS2_CONTROL_COMMANDS = 'effort_controller/commands'
 
 def default_profile() -> str:
     """Return the profile vehicle_sim runs without a ``profile`` parameter."""
-    from chugo_vehicle.sim.node_params import PARAMETERS
-    return PARAMETERS['profile'][0]
+    from chugo_vehicle.sim.node_params import DEFAULTS
+    return DEFAULTS['profile']
 
 
 def param_text(value) -> str:

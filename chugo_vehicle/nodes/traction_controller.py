@@ -37,7 +37,6 @@ import math
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -47,14 +46,16 @@ from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
-from chugo_vehicle.core.params import controller_settings, controller_specs
+from chugo_vehicle.core.lockstep import inputs_ready, PendingSample
+from chugo_vehicle.core.params import (command_joints_spec, command_specs, controller_settings,
+                                       controller_specs)
 from chugo_vehicle.core.pid import ControlStep, WheelPid
 from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, ERROR,
-                                         float_array, load_vehicle_param, named_values,
-                                         offer_reset, OK, on_parameter_change, stamp_to_s,
-                                         steady_clock, WARN)
+from chugo_vehicle.nodes._common import (admit_sample, CONTROL_QOS, declare_all, Diagnostics,
+                                         ERROR, float_array, load_vehicle_param, named_values,
+                                         offer_reset, OK, on_parameter_change, stamp_to_ns,
+                                         stamp_to_s, steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 
@@ -84,7 +85,7 @@ class TractionController(Node):
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
-        self._pending = None               # (t, ω, header, deadline [monotonic s])
+        self._pending: PendingSample | None = None   # a sample waiting for its reference
         self._last_arrival = None          # monotonic time of the last wheel sample
         self._zeroed = False
         self._last_answered_ns = None      # stamp of the last answered sample [ns]
@@ -93,12 +94,11 @@ class TractionController(Node):
         self._config_stamps = StampGuard()
         self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
         self._array_pub = None
-        fixed = ParameterDescriptor(read_only=True)   # ros2_control mode: read at start
-        wheel_joints = self.declare_parameter('wheel_joint_names', list(self.wheel_names),
-                                              fixed).value
-        command_joints = self.declare_parameter('command_joints', list(wheel_joints),
-                                                fixed).value
-        array_topic = self.declare_parameter('effort_array_topic', '', fixed).value.strip()
+        io = declare_all(self, command_specs(self.wheel_names))   # ros2_control: at start
+        wheel_joints = io['wheel_joint_names']
+        command_joints = declare_all(self, [command_joints_spec(wheel_joints)])[
+            'command_joints']
+        array_topic = io['effort_array_topic'].strip()
         if array_topic:
             self._order = command_order(command_joints, wheel_joints)
             self._array_msg = Float64MultiArray()
@@ -142,50 +142,41 @@ class TractionController(Node):
             raise ChugoError(f'{field} beyond max_wheel_speed_radps')
         return t, values
 
+    @staticmethod
+    def _check_configuration(msg: JointState):
+        t = stamp_to_s(msg.header.stamp)
+        values = named_values(msg, BodyConfiguration.NAMES, 'position')
+        if np.max(np.abs(values)) > math.pi:
+            raise ChugoError('configuration angle beyond ±π')
+        return t, values
+
     def _on_reference(self, msg: JointState):
-        self.diag.tick('wheel_references')
-        try:
-            t, omega_ref = self._check(msg, 'velocity')
-        except ChugoError as exc:
-            self.diag.drop('bad_wheel_references', str(exc))
+        taken = admit_sample(self.diag, 'wheel_references', self._ref_stamps,
+                             lambda: self._check(msg, 'velocity'), 'bad_wheel_references',
+                             'out_of_order_references')
+        if taken is None:
             return
-        verdict = self._ref_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_wheel_references', self._ref_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_references', self._ref_stamps.reason)
-            return
+        t, omega_ref, verdict = taken
         if verdict is Verdict.RESTART:
             self._refs.clear()             # a new timeline of references
             self.diag.count('reference_restarts')
         self._refs.append((t, omega_ref))
-        if self._pending is not None and self._reference_ready(self._pending[0]):
-            self._answer(*self._pending[:3])
+        if self._pending is not None and self._reference_ready(self._pending.t):
+            self._answer_pending()
 
     def _on_configuration(self, msg: JointState):
         """Keep the body configuration for the load allocation (stamp-matched on use)."""
-        self.diag.tick('body_configuration')
-        try:
-            t = stamp_to_s(msg.header.stamp)
-            values = named_values(msg, BodyConfiguration.NAMES, 'position')
-            if np.max(np.abs(values)) > math.pi:
-                raise ChugoError('configuration angle beyond ±π')
-        except ChugoError as exc:
-            self.diag.drop('bad_body_configuration', str(exc))
+        taken = admit_sample(self.diag, 'body_configuration', self._config_stamps,
+                             lambda: self._check_configuration(msg), 'bad_body_configuration',
+                             'out_of_order_configuration')
+        if taken is None:
             return
-        verdict = self._config_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_body_configuration', self._config_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_configuration', self._config_stamps.reason)
-            return
+        t, values, verdict = taken
         if verdict is Verdict.RESTART:
             self._configs.clear()          # a new timeline of configurations
         self._configs.append((t, BodyConfiguration.from_sequence(values)))
-        if self._pending is not None and self._reference_ready(self._pending[0]):
-            self._answer(*self._pending[:3])
+        if self._pending is not None and self._reference_ready(self._pending.t):
+            self._answer_pending()
 
     def _allocate(self, t: float, raw: np.ndarray, torque: np.ndarray, c: float):
         """Return (torque, c) after the load allocation, or the PID's own on any fallback."""
@@ -213,34 +204,28 @@ class TractionController(Node):
                                       'common saturation only')
 
     def _on_wheels(self, msg: JointState):
-        self.diag.tick('wheel_states')
-        try:
-            t, omega = self._check(msg, 'velocity')
-        except ChugoError as exc:
-            self.diag.drop('bad_wheel_states', str(exc))
+        taken = admit_sample(self.diag, 'wheel_states', self._wheel_stamps,
+                             lambda: self._check(msg, 'velocity'), 'bad_wheel_states',
+                             'out_of_order_wheel_states')
+        if taken is None:
             return
-        verdict = self._wheel_stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop('bad_wheel_states', self._wheel_stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order_wheel_states', self._wheel_stamps.reason)
-            return
+        t, omega, verdict = taken
         if verdict is Verdict.RESTART:
             self._restart()
         self._last_arrival = time.monotonic()
         self._zeroed = False
         if self._pending is not None:      # a newer sample supersedes the wait
             self.diag.count('reference_late')
-            self._answer(*self._pending[:3])
+            self._answer_pending()
         prev = self._prev_sample_t
         self._prev_sample_t = t
         if prev is None or self.settings.reference_wait_s <= 0.0 or \
                 self._reference_ready(t, prev):
             self._answer(t, omega, msg.header)
         else:
-            self._pending = (t, omega, msg.header,
-                             time.monotonic() + self.settings.reference_wait_s, prev)
+            self._pending = PendingSample(t, omega, msg.header,
+                                          time.monotonic() + self.settings.reference_wait_s,
+                                          prev)
             self._wait_timer.reset()
 
     def reset_episode(self):
@@ -265,22 +250,22 @@ class TractionController(Node):
 
     def _reference_ready(self, t: float, prev: float | None = None) -> bool:
         """Return True if the reference for the sample before ``t`` is there."""
-        if prev is None:
-            prev = self._pending[4] if self._pending is not None else None
-        if prev is None:
-            return True
-        # allocation load: the configuration of that sample too (else, if both wait in the
-        # executor, the reference's callback could answer before the configuration's runs)
-        return any(prev <= rt < t for rt, _ in self._refs) and (
-            self.settings.allocation != 'load' or any(prev <= ct < t for ct, _ in self._configs))
+        if prev is None and self._pending is not None:
+            prev = self._pending.prev_t
+        return inputs_ready(self._refs, self._configs, t, prev,
+                            need_configuration=self.settings.allocation == 'load')
+
+    def _answer_pending(self):
+        pending = self._pending
+        self._answer(pending.t, pending.omega, pending.header)
 
     def _on_wait_timer(self):
         if self._pending is None:
             self._wait_timer.cancel()
             return
-        if time.monotonic() >= self._pending[3]:
+        if time.monotonic() >= self._pending.deadline_s:
             self.diag.count('reference_late')
-            self._answer(*self._pending[:3])
+            self._answer_pending()
 
     def _on_watchdog(self):
         if self._last_arrival is None or self._zeroed:
@@ -341,7 +326,7 @@ class TractionController(Node):
         msg = self._out
         msg.header.stamp = header.stamp
         msg.header.frame_id = header.frame_id
-        self._last_answered_ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+        self._last_answered_ns = stamp_to_ns(header.stamp)
         msg.effort = float_array(torque)
         self._pub.publish(msg)
         self._publish_array(torque)
