@@ -14,6 +14,7 @@ NODES = [
     'vehicle_sim',
     'bag_recorder',
     'bag_player',
+    'control_stack',
 ]
 
 setup(

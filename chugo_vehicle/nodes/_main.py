@@ -1,12 +1,24 @@
 """The Jazzy main every node executable shares.
 
-Executor of the four control nodes: ``CHUGO_EXECUTOR=events`` (default) spins them with
-``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4), ``CHUGO_EXECUTOR=single`` with rclpy's
-``SingleThreadedExecutor``. Every other node (simulator, bag nodes) keeps the single-threaded
-one. See ``docs/performance.md``.
+Executor of the four control nodes and the simulator: ``CHUGO_EXECUTOR=events`` (default)
+spins them with ``rclpy.experimental.EventsExecutor`` (rclpy >= 7.1.4),
+``CHUGO_EXECUTOR=single`` with rclpy's ``SingleThreadedExecutor``. The bag nodes keep the
+single-threaded one. :func:`run_nodes` spins several nodes in one process on one executor
+(``control_stack``). See ``docs/performance.md``.
+
+Garbage collector: once the nodes are built, everything alive is frozen out of the cyclic
+collector (``gc.freeze``) and the young generation's threshold is raised
+(:data:`GC_THRESHOLD`): per sample the nodes allocate messages and small arrays that
+reference counting frees, so a collection every 700 allocations scanned the whole
+start-up heap for nothing (2-15 % of each process's CPU in ``bench/profile_loop.py``).
+
+Profiling: ``CHUGO_PROFILE_DIR=DIR`` in a node's environment runs its spin loop under
+cProfile and writes ``DIR/<node name>_<pid>.pstats`` at the stop (``bench/profile_loop.py``
+samples with py-spy instead, which does not slow the loop as much).
 """
 from __future__ import annotations
 
+import gc
 import os
 import re
 import signal
@@ -23,11 +35,22 @@ PARENT_PID_ENV = 'CHUGO_PARENT_PID'
 
 #: The nodes (by node name) whose executor ``CHUGO_EXECUTOR`` chooses (default: events).
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
-                 'traction_controller')
+                 'traction_controller', 'vehicle_sim')
+#: Cyclic-GC thresholds once the nodes are built (Python's default: 700, 10, 10).
+GC_THRESHOLD = (20000, 20, 20)
+PROFILE_ENV = 'CHUGO_PROFILE_DIR'
 
 
 def run_node(node_factory, args=None, executor_factory=None) -> int:
     """Init rclpy, build the node, spin it, and shut down cleanly on Ctrl-C or SIGTERM.
+
+    One node: :func:`run_nodes` with one factory.
+    """
+    return run_nodes([node_factory], args=args, executor_factory=executor_factory)
+
+
+def run_nodes(node_factories, args=None, executor_factory=None) -> int:
+    """Init rclpy, build the nodes, spin them on one executor, shut down cleanly.
 
     rclpy's own signal handlers are replaced by ones that only ask the spin loop to stop, so
     a stop always lands between two callbacks: a message the executor has taken is always
@@ -35,9 +58,11 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     take and the callback, and the recorder lost that message). A second signal during the
     shutdown falls back to Python's default behaviour.
 
-    :param node_factory: callable returning the node (called after ``rclpy.init``).
+    :param node_factories: callables returning the nodes (called after ``rclpy.init``, in
+        order; every node gets the same command line, ``-p node:name:=value`` targets one).
     :param executor_factory: optional callable returning an executor; default from
-        ``CHUGO_EXECUTOR`` (:func:`default_executor`).
+        ``CHUGO_EXECUTOR`` (:func:`default_executor`) if every node is one of
+        :data:`CONTROL_NODES`, else the single-threaded one.
     :returns: the process exit code (0 on a clean stop, 1 on a configuration error: a bad
         command line, parameter file or parameter value gives one line on stderr, never a
         traceback).
@@ -60,19 +85,25 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
         print(f'error: {_one_line(exc)}', file=sys.stderr)
         return 1
     stop.install()
-    node = None
+    nodes = []
     code = 0
+    profiler = None
     try:
-        node = node_factory()
+        for factory in node_factories:
+            nodes.append(factory())
         if executor_factory is None:
-            executor = default_executor(node.get_name() in CONTROL_NODES)
+            executor = default_executor(all(n.get_name() in CONTROL_NODES for n in nodes))
         else:
             executor = executor_factory()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+        quiet_garbage_collector()
+        profiler = _start_profiler()
+        context = nodes[0].context
         # spin_once in a loop, not spin(): the stop flag is checked between callbacks, and
         # the installed rclpy's EventsExecutor.spin() busy-loops at 100 % CPU (measured,
         # even for a bare node with one timer); spin_once does not.
-        while not stop.requested and rclpy.ok(context=node.context):
+        while not stop.requested and rclpy.ok(context=context):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -81,12 +112,45 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
         code = 1
     finally:
         try:
-            if node is not None:
+            _stop_profiler(profiler, nodes)
+            for node in reversed(nodes):
                 node.destroy_node()
         finally:
             rclpy.try_shutdown()
             stop.restore()
     return code
+
+
+def quiet_garbage_collector() -> None:
+    """Freeze the start-up heap out of the cyclic GC and collect the young generation rarely.
+
+    Nothing the nodes compute changes: only when cyclic garbage (there is little; messages
+    and arrays are freed by reference counting) is found.
+    """
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(*GC_THRESHOLD)
+
+
+def _start_profiler():
+    """Start cProfile if ``CHUGO_PROFILE_DIR`` is set (else return None)."""
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    import cProfile
+    profiler = cProfile.Profile()
+    profiler.enable()
+    return profiler
+
+
+def _stop_profiler(profiler, nodes) -> None:
+    """Write the profile as ``<dir>/<first node>_<pid>.pstats``."""
+    if profiler is None:
+        return
+    profiler.disable()
+    name = nodes[0].get_name() if nodes else 'node'
+    directory = os.environ[PROFILE_ENV]
+    os.makedirs(directory, exist_ok=True)
+    profiler.dump_stats(os.path.join(directory, f'{name}_{os.getpid()}.pstats'))
 
 
 def die_with_parent() -> bool:
@@ -168,7 +232,7 @@ class StopRequest:
 
 
 def default_executor(control_node: bool = True):
-    """Return the executor of a node: ``CHUGO_EXECUTOR`` for a control node, else single."""
+    """Return the executor: ``CHUGO_EXECUTOR`` for the control nodes and the simulator."""
     kind = 'single'
     if control_node:
         kind = os.environ.get('CHUGO_EXECUTOR', 'events').strip().lower() or 'events'

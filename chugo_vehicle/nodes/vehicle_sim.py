@@ -2,7 +2,8 @@
 
 Publishes (``docs/interfaces.md``): ``clock``, ``wheel_states``, ``analog_inputs``,
 ``robot_description`` (transient local), and the ground truth ``sim/odom``,
-``sim/body_configuration``, ``sim/wheel_ground_truth``, ``sim/scenario_status``.
+``sim/body_configuration``, ``sim/wheel_ground_truth`` (only while it has a reader: a
+recorder), ``sim/scenario_status``.
 Subscribes ``wheel_effort_commands`` (and ``cmd_vel`` with ``lockstep_cmd_period_s``).
 
 Lockstep (default): each sample (stamp t) is published, then the simulator steps one control
@@ -36,8 +37,9 @@ from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, named_values,
-                                         ns_to_stamp, stamp_to_ns, steady_clock)
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, float_array,
+                                         named_values, ns_to_stamp, stamp_to_ns,
+                                         steady_clock)
 from chugo_vehicle.nodes._main import run_node
 from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
 from chugo_vehicle.sim.node_params import (body_twist, build_simulator, EPISODE_PARAMETERS,
@@ -100,6 +102,7 @@ class VehicleSimNode(Node):
             else 1.0 / self.params.control_rate_hz
         self._timer = self.create_timer(period, self._on_timer, clock=self._steady)
         self._timer.cancel()
+        self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
         self.get_logger().info(
             f'scenario {self.sim.scenario.name} ({self.sim.scenario.terrain.kind}), '
@@ -151,6 +154,7 @@ class VehicleSimNode(Node):
         self.sim, self.params = sim, params
         self.episode += 1
         self._new_episode()
+        self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
         self.get_logger().info(
             f'episode {self.episode}: scenario {sim.scenario.name}, profile '
@@ -294,34 +298,51 @@ class VehicleSimNode(Node):
             self._timer.reset()
 
     # -------------------------------------------------------------- publishing
-    def _publish(self, sample):
-        stamp = ns_to_stamp(sample.stamp_ns)
-        self._clock_pub.publish(ClockMsg(clock=stamp))
+    def _build_messages(self):
+        """Build the per-sample messages once (names set once); :meth:`_publish` refills."""
         names = list(self.sim.wheel_names)
+        self._clock_msg = ClockMsg()
+        self._wheels_msg = JointState(name=names)
+        self._analog_msg = JointState(name=list(self.sim.analog_names))
+        self._q_msg = JointState(name=list(BodyConfiguration.NAMES))
+        self._ground_msg = JointState(name=names)
+        self._odom_msg = Odometry()
+        self._odom_msg.header.frame_id = 'world'
+        self._odom_msg.child_frame_id = 'base_link'
+
+    def _publish(self, sample):
+        # Messages built once and refilled; arrays assigned as array('d') (the generated
+        # setters check a list element by element): the same values, less Python per sample.
+        stamp = ns_to_stamp(sample.stamp_ns)
+        self._clock_msg.clock = stamp
+        self._clock_pub.publish(self._clock_msg)
         if self._face is not None:     # ros2_control mode
             self._wheel_pub.publish(self._face.joint_states(stamp, sample))
             self._analog_pub.publish(self._face.imu(stamp, sample))
         else:
-            wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
-                                velocity=sample.wheel_velocity_radps.tolist(),
-                                effort=sample.wheel_effort_nm.tolist())
+            wheels = self._wheels_msg
             wheels.header.stamp = stamp
+            wheels.position = float_array(sample.wheel_position_rad)
+            wheels.velocity = float_array(sample.wheel_velocity_radps)
+            wheels.effort = float_array(sample.wheel_effort_nm)
             self._wheel_pub.publish(wheels)
-            analog = JointState(name=list(self.sim.analog_names),
-                                position=sample.analog_v.tolist())
+            analog = self._analog_msg
             analog.header.stamp = stamp
+            analog.position = float_array(sample.analog_v)
             self._analog_pub.publish(analog)
         truth = sample.truth
         self._odom_pub.publish(self._odometry(stamp, truth))
-        q = JointState(name=list(BodyConfiguration.NAMES),
-                       position=truth.configuration.as_array().tolist())
+        q = self._q_msg
         q.header.stamp = stamp
+        q.position = float_array(truth.configuration.as_array())
         self._config_pub.publish(q)
-        ground = JointState(name=names, position=truth.contact_angle_rad.tolist(),
-                            velocity=truth.axle_speed_mps.tolist(),
-                            effort=truth.normal_force_n.tolist())
-        ground.header.stamp = stamp
-        self._truth_pub.publish(ground)
+        if self._truth_pub.get_subscription_count() > 0:   # read by recorders only
+            ground = self._ground_msg
+            ground.header.stamp = stamp
+            ground.position = float_array(truth.contact_angle_rad)
+            ground.velocity = float_array(truth.axle_speed_mps)
+            ground.effort = float_array(truth.normal_force_n)
+            self._truth_pub.publish(ground)
         status = self.sim.status
         if status.ended or sample.step % 10 == 0:
             self._publish_status(sample, status)
@@ -349,10 +370,8 @@ class VehicleSimNode(Node):
         self._status_pub.publish(msg)
 
     def _odometry(self, stamp, truth):
-        msg = Odometry()
+        msg = self._odom_msg
         msg.header.stamp = stamp
-        msg.header.frame_id = 'world'
-        msg.child_frame_id = 'base_link'
         pose = msg.pose.pose
         pose.position.x, pose.position.y, pose.position.z = truth.base_position_m.tolist()
         (pose.orientation.x, pose.orientation.y, pose.orientation.z,

@@ -151,6 +151,17 @@ def _stdout_silenced():
         os.close(saved)
 
 
+def _cross(a, b) -> np.ndarray:
+    """Return ``np.cross(a, b)`` of two 3-vectors, bit for bit, without numpy's overhead.
+
+    numpy computes each component as one product minus another, in float64: the same
+    operations on Python floats give the same bits (checked on 200 000 random pairs).
+    """
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _rotation(quaternion) -> np.ndarray:
     return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
 
@@ -387,7 +398,7 @@ class VehicleSimulator:
         offset = rot @ self._base_inertial
         base_pos = np.array(com) - offset
         ang = np.array(ang)
-        base_vel = np.array(lin) + np.cross(ang, -offset)
+        base_vel = np.array(lin) + _cross(ang, -offset)
         roll, pitch, yaw = p.getEulerFromQuaternion(quat)
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         links = p.getLinkStates(body, self._wheel_joints, computeLinkVelocity=1)
@@ -409,7 +420,7 @@ class VehicleSimulator:
             if contact[i]:
                 angles[i] = self._elevation(n, heading)
             axle = _rotation(links[i][5])[:, 1]
-            drive = self._signs[i] * np.cross(axle, n)
+            drive = self._signs[i] * _cross(axle, n)
             norm = np.linalg.norm(drive)
             speed[i] = float(axle_vel[i] @ drive / norm) if norm > 1e-9 else 0.0
         for g, members in enumerate(self._group_members):
