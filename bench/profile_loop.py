@@ -161,6 +161,8 @@ def _name(pid: int):
         base = arg.rsplit('/', 1)[-1]
         if base in NAMES:
             return base
+        if base == 'stack_run.py':          # the driver, with the control stack
+            return 'chugo'
     return None
 
 
@@ -171,11 +173,20 @@ def _children(pid: int) -> list:
         return []
 
 
-def run_episode(env, tmp: Path, profile: bool, native: bool, rate: int, argv: list) -> dict:
+def chugo_command(stack: bool, driver_events: bool = False) -> list:
+    """Return the ``chugo`` command: the installed one, or through bench/stack_run.py."""
+    if not (stack or driver_events):
+        return [str(BIN / 'chugo')]
+    return [sys.executable, str(REPO / 'bench' / 'stack_run.py')] + \
+        (['--driver-events'] if driver_events else []) + ([] if stack else ['--four'])
+
+
+def run_episode(env, tmp: Path, profile: bool, native: bool, rate: int, argv: list,
+                stack: bool = False, driver_events: bool = False) -> dict:
     """Run one episode; return per process CPU s, threads and (if profiled) the samples."""
     summary = tmp / 'summary.json'
-    cmd = [str(BIN / 'chugo'), 'run', 'step', '--controller', 'proposed', '--profile',
-           'climbing', '--summary-json', str(summary), *argv]
+    cmd = chugo_command(stack, driver_events) + ['run', 'step', '--controller', 'proposed', '--profile',
+                                  'climbing', '--summary-json', str(summary), *argv]
     load_start = round(os.getloadavg()[0], 2)
     start = time.monotonic()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -216,6 +227,9 @@ def run_episode(env, tmp: Path, profile: bool, native: bool, rate: int, argv: li
         except subprocess.TimeoutExpired:
             spy.kill()
     result = json.loads(summary.read_text()) if summary.exists() else {}
+    if isinstance(result, list):                 # --seeds: one summary per episode
+        result = {'t_s': sum(float(r.get('t_s') or 0.0) for r in result),
+                  'outcome': [r.get('outcome') for r in result]}
     by_name = defaultdict(lambda: {'cpu_s': 0.0, 'threads': defaultdict(float),
                                    'groups': defaultdict(int), 'functions': defaultdict(int),
                                    'samples': 0})
@@ -297,21 +311,38 @@ def main() -> int:
                         help='unprofiled runs for the CPU seconds (0: use the profiled run)')
     parser.add_argument('--output', default=str(RESULTS / 'loop_profile.json'))
     parser.add_argument('--code', default='', help='a note on the code measured')
+    parser.add_argument('--stack', action='store_true',
+                        help='the four control nodes in one control_stack process '
+                        '(bench/stack_run.py)')
+    parser.add_argument('--driver-events', action='store_true',
+                        help="the driver's node on the events executor (bench/stack_run.py)")
+    parser.add_argument('--no-spy', action='store_true',
+                        help='no profile: only the CPU seconds per process (JSON output)')
     parser.add_argument('--keep', metavar='DIR', help='keep the raw py-spy files here')
     parser.add_argument('run_args', nargs='*', help='more `chugo run` arguments (after --)')
     args = parser.parse_args()
     from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
     env = ros_environment(domain_id=reserve_domain_id())
     env['CHUGO_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+    if args.no_spy:
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu_run = run_episode(env, Path(tmp), False, False, args.rate, args.run_args,
+                                  args.stack, args.driver_events)
+        cpu_run['command'] = ' '.join(sys.argv)
+        Path(args.output).write_text(json.dumps(cpu_run, indent=2) + '\n')
+        print(json.dumps({n: e['cpu_s'] for n, e in cpu_run['processes'].items()}),
+              cpu_run['sim_s'], cpu_run['wall_s'], cpu_run['load_start'], cpu_run['load_end'])
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         profiled = run_episode(env, Path(tmp), True, not args.no_native, args.rate,
-                               args.run_args)
+                               args.run_args, args.stack, args.driver_events)
         if args.keep:
             shutil.copytree(tmp, args.keep, dirs_exist_ok=True)
     cpu_run = profiled
     for _ in range(args.cpu_runs):
         with tempfile.TemporaryDirectory() as tmp:
-            cpu_run = run_episode(env, Path(tmp), False, False, args.rate, args.run_args)
+            cpu_run = run_episode(env, Path(tmp), False, False, args.rate, args.run_args,
+                                  args.stack, args.driver_events)
     out = {'command': 'nice -n 10 .venv/bin/python bench/profile_loop.py '
                       + ' '.join(sys.argv[1:]),
            'rate_hz': args.rate, 'native': not args.no_native, 'code': args.code,
