@@ -108,13 +108,26 @@ def load_average() -> float:
     return round(os.getloadavg()[0], 2)
 
 
-def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0) -> dict:
+def stack_node_args() -> list:
+    """Return the real-time arguments of the four nodes as one ``control_stack``."""
+    args = ['--ros-args', '--params-file', str(REPO / 'config' / 'controller.yaml'),
+            '-p', 'use_sim_time:=false']
+    for name, extra in REALTIME_OVERRIDES.items():
+        args += [item if item == '-p' else f'{name}:{item}' for item in extra]
+    return args
+
+
+def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0, stack=False) -> dict:
     """Run the controller chain and the relay floor at one rate."""
     out = {'load_start': load_average()}
-    # --- our four nodes
+    # --- our four nodes (or the four in one control_stack process)
     procs = Processes(env)
-    for name in NODES:
-        procs.start(name, [str(BIN / name), *node_args(name)])
+    nodes = ['control_stack'] if stack else NODES
+    if stack:
+        procs.start('control_stack', [str(BIN / 'control_stack'), *stack_node_args()])
+    else:
+        for name in NODES:
+            procs.start(name, [str(BIN / name), *node_args(name)])
     sink_out, src_out = tmp / f'sink_{rate}.json', tmp / f'src_{rate}.json'
     total = seconds + warmup + 3.0
     procs.start('sink', [sys.executable, HELPER, 'sink', '--executor', executor,
@@ -138,7 +151,7 @@ def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0) -> dict:
     out['reference_path_p99_ms'] = ref['p99_ms']
     wall = seconds + warmup
     out['cpu_percent'] = {n: round(100 * (cpu1.get(n, 0) - cpu0.get(n, 0)) / wall, 1)
-                          for n in NODES}
+                          for n in nodes}
     # --- the floor: four bare relays on the same messages
     procs = Processes(env)
     chain = ['wheel_states', 'relay_1', 'relay_2', 'relay_3', 'relay_4']
@@ -178,14 +191,16 @@ def _children(pid: int) -> list:
         return []
 
 
-def _comm(pid: int) -> str:
+def _comm(pid: int):
+    """Return the node executable a child runs, or None (gone, or not exec'd yet)."""
     try:
-        return Path(f'/proc/{pid}/cmdline').read_text().split('\0')[1].rsplit('/', 1)[-1]
+        name = Path(f'/proc/{pid}/cmdline').read_text().split('\0')[1].rsplit('/', 1)[-1]
     except (OSError, IndexError):
-        return str(pid)
+        return None
+    return None if name in ('chugo', 'stack_run.py', '') else name
 
 
-def measure_lockstep(env, tmp) -> dict:
+def measure_lockstep(env, tmp, stack: bool = False) -> dict:
     """Time `chugo run step --profile climbing` in lockstep: simulated s per wall s.
 
     The loop's RTF comes from the simulator's own status messages, stamped on arrival by a
@@ -203,17 +218,24 @@ def measure_lockstep(env, tmp) -> dict:
     time.sleep(2.0)
     load_start = load_average()
     start = time.monotonic()
-    proc = subprocess.Popen([str(BIN / 'chugo'), 'run', 'step', '--controller', 'proposed',
+    chugo = [sys.executable, str(REPO / 'bench' / 'stack_run.py')] if stack else \
+        [str(BIN / 'chugo')]
+    proc = subprocess.Popen([*chugo, 'run', 'step', '--controller', 'proposed',
                              '--profile', 'climbing', '--summary-json', str(summary_path)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     cpu, names = {}, {}
     while proc.poll() is None:
         for child in _children(proc.pid):
-            names[child] = _comm(child)      # re-read: right after fork it is still chugo's
+            name = _comm(child)              # right after fork it is still chugo's argv
+            if name:
+                names[child] = name
             value = _cpu_seconds(child)
             if value == value:
                 cpu[child] = value
+        value = _cpu_seconds(proc.pid)
+        if value == value:
+            cpu[proc.pid], names[proc.pid] = value, 'chugo (driver)'
         time.sleep(0.2)
     stdout, _ = proc.communicate()
     wall = time.monotonic() - start
@@ -228,7 +250,8 @@ def measure_lockstep(env, tmp) -> dict:
     sim_s = summary.get('t_s')
     cpu_by_name = {}
     for pid, seconds in cpu.items():
-        cpu_by_name[names[pid]] = round(cpu_by_name.get(names[pid], 0.0) + seconds, 2)
+        name = names.get(pid, str(pid))
+        cpu_by_name[name] = round(cpu_by_name.get(name, 0.0) + seconds, 2)
     return {'lockstep_rtf': rtf,
             'lockstep': {'rtf_loop': rtf,
                          'rtf_with_startup': round(float(sim_s) / wall, 2) if sim_s else None,
@@ -283,8 +306,11 @@ def _version(name: str):
 def write_markdown(results: dict, path: Path) -> None:
     """Write the Markdown summary of a results dict."""
     machine = results.get('machine', {})
+    layout = 'in one control_stack process' if results.get('control_stack') else \
+        'as four processes'
     lines = ['# Control-loop benchmark', '',
-             f'executor: {results.get("executor")}, {results.get("seconds_per_rate"):g} s per '
+             f'executor: {results.get("executor")}, control nodes {layout}, '
+             f'{results.get("seconds_per_rate"):g} s per '
              f'rate; {machine.get("cpus")} CPUs, 1-min load average '
              f'{machine.get("load_start")} at the start, {machine.get("load_end")} at the end; '
              f'real-time overrides {machine.get("realtime_overrides")}', '',
@@ -320,23 +346,26 @@ def main() -> int:
     parser.add_argument('--executor', choices=['single', 'events'], default='events',
                         help="CHUGO_EXECUTOR of the nodes and the helpers' executor")
     parser.add_argument('--skip-lockstep', action='store_true')
+    parser.add_argument('--stack', action='store_true',
+                        help='the four control nodes as one control_stack process (the '
+                        'real-time chain, and the lockstep run through bench/stack_run.py)')
     parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))
     args = parser.parse_args()
     env = ros_environment(domain_id=reserve_domain_id())
     env['CHUGO_EXECUTOR'] = args.executor
     load_start = load_average()
     results = {'rates': {}, 'lockstep_rtf': None, 'executor': args.executor,
-               'seconds_per_rate': args.seconds}
+               'seconds_per_rate': args.seconds, 'control_stack': args.stack}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
             print(f'rate {rate} Hz ...', flush=True)
             results['rates'][str(rate)] = measure_rate(rate, args.seconds, args.executor, env,
-                                                       Path(tmp))
+                                                       Path(tmp), stack=args.stack)
             print(json.dumps(results['rates'][str(rate)]), flush=True)
     if not args.skip_lockstep:
         print('lockstep closed loop ...', flush=True)
         with tempfile.TemporaryDirectory() as tmp:
-            results.update(measure_lockstep(env, Path(tmp)))
+            results.update(measure_lockstep(env, Path(tmp), args.stack))
             print(json.dumps(results['lockstep']), flush=True)
     results['core'] = measure_core()
     results['machine'] = {'cpus': os.cpu_count(), 'python': platform.python_version(),

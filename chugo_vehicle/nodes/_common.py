@@ -25,6 +25,14 @@ from chugo_vehicle.paths import config_path
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+#: What the simulator, the bridge and the generator publish with: as CONTROL_QOS, but the
+#: writer keeps the last 300 samples. A reliable keep-last writer drops a sample a slow reader
+#: has not acknowledged once its history is full; with 10, a recorder starved of CPU for
+#: ~0.1 s under load lost a run of every stream (test_episode_engines saw a gap of 15
+#: samples). The readers keep CONTROL_QOS's 10, so what a control node sees is unchanged.
+PUBLISH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=300,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 #: Commands (cmd_vel): reliable depth 10.
 COMMAND_QOS = CONTROL_QOS
 #: Diagnostics: reliable depth 10.

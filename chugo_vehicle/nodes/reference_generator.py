@@ -30,7 +30,8 @@ from chugo_vehicle.core.params import reference_settings, reference_specs
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values,
-                                         offer_reset, OK, on_parameter_change, stamp_to_s, WARN)
+                                         offer_reset, OK, on_parameter_change, PUBLISH_QOS,
+                                         stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Stamped commands kept while waiting for the sample they take effect at.
@@ -58,7 +59,7 @@ class ReferenceGenerator(Node):
         self._last_twist = None
         self._last_t = None
         self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
-        self._pub = self.create_publisher(JointState, 'wheel_references', CONTROL_QOS)
+        self._pub = self.create_publisher(JointState, 'wheel_references', PUBLISH_QOS)
         offer_reset(self, self.reset_episode)
         if self.settings.use_stamped_cmd_vel:
             self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,

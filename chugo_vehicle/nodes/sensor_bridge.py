@@ -27,7 +27,8 @@ from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, named_values, offer_reset, OK,
-                                         on_parameter_change, stamp_to_s, WARN)
+                                         on_parameter_change, PUBLISH_QOS, stamp_to_s,
+                                         WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Output joint (or tilt axis) fed by each channel.
@@ -56,11 +57,11 @@ class SensorBridge(Node):
                                 else 'analog_inputs')
         self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._joints_pub = self.create_publisher(JointState, 'passive_joint_states',
-                                                 CONTROL_QOS)
-        self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', CONTROL_QOS)
+                                                 PUBLISH_QOS)
+        self._tilt_pub = self.create_publisher(Vector3Stamped, 'body_tilt', PUBLISH_QOS)
         if self.interface == 'ros2_control':
             self._map = joints
-            self._wheels_pub = self.create_publisher(JointState, 'wheel_states', CONTROL_QOS)
+            self._wheels_pub = self.create_publisher(JointState, 'wheel_states', PUBLISH_QOS)
             self._wheels_msg = JointState(name=wheels)
             self.create_subscription(JointState, 'joint_states', self._on_joint_states,
                                      CONTROL_QOS)

@@ -38,8 +38,8 @@ from std_srvs.srv import Trigger
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, float_array,
-                                         named_values, ns_to_stamp, stamp_to_ns,
-                                         steady_clock)
+                                         named_values, ns_to_stamp, PUBLISH_QOS,
+                                         stamp_to_ns, steady_clock)
 from chugo_vehicle.nodes._main import run_node
 from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
 from chugo_vehicle.sim.node_params import (body_twist, build_simulator, EPISODE_PARAMETERS,
@@ -69,29 +69,30 @@ class VehicleSimNode(Node):
         self._exit_timer = None
         self._new_episode()
         reliable, latched = CONTROL_QOS, LATCHED_QOS
-        self._clock_pub = self.create_publisher(ClockMsg, 'clock', reliable)
+        self._clock_pub = self.create_publisher(ClockMsg, 'clock', PUBLISH_QOS)
         self._face = None              # ros2_control mode: nodes/_ros2_control.py
         self._command_topic = 'wheel_effort_commands'
         if self.params.interface == 'ros2_control':
             self._face = Ros2ControlFace(self.sim.wheel_names)
             self._command_topic = self.params.command_topic
-            self._wheel_pub = self.create_publisher(JointState, 'joint_states', reliable)
-            self._analog_pub = self.create_publisher(Imu, 'imu', reliable)
+            self._wheel_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
+            self._analog_pub = self.create_publisher(Imu, 'imu', PUBLISH_QOS)
             self.create_subscription(Float64MultiArray, self._command_topic,
                                      self._on_array_command, reliable)
         else:
-            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
-            self._analog_pub = self.create_publisher(JointState, 'analog_inputs', reliable)
+            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', PUBLISH_QOS)
+            self._analog_pub = self.create_publisher(JointState, 'analog_inputs',
+                                                     PUBLISH_QOS)
             self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
                                      reliable)
         self._desc_pub = self.create_publisher(String, 'robot_description', latched)
-        self._odom_pub = self.create_publisher(Odometry, 'sim/odom', reliable)
+        self._odom_pub = self.create_publisher(Odometry, 'sim/odom', PUBLISH_QOS)
         self._config_pub = self.create_publisher(JointState, 'sim/body_configuration',
-                                                 reliable)
+                                                 PUBLISH_QOS)
         self._truth_pub = self.create_publisher(JointState, 'sim/wheel_ground_truth',
-                                                reliable)
+                                                PUBLISH_QOS)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'sim/scenario_status',
-                                                 reliable)
+                                                 PUBLISH_QOS)
         self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
             if self.params.mode == 'lockstep' else 0
         self._step_ns = int(round(1e9 / self.params.control_rate_hz))
