@@ -200,7 +200,7 @@ def _comm(pid: int):
     return None if name in ('chugo', 'stack_run.py', '') else name
 
 
-def measure_lockstep(env, tmp, stack: bool = False) -> dict:
+def measure_lockstep(env, tmp, stack: bool = False, driver_events: bool = False) -> dict:
     """Time `chugo run step --profile climbing` in lockstep: simulated s per wall s.
 
     The loop's RTF comes from the simulator's own status messages, stamped on arrival by a
@@ -218,8 +218,10 @@ def measure_lockstep(env, tmp, stack: bool = False) -> dict:
     time.sleep(2.0)
     load_start = load_average()
     start = time.monotonic()
-    chugo = [sys.executable, str(REPO / 'bench' / 'stack_run.py')] if stack else \
-        [str(BIN / 'chugo')]
+    chugo = [str(BIN / 'chugo')]
+    if stack or driver_events:      # bench/stack_run.py: how cli/run.py would start them
+        chugo = [sys.executable, str(REPO / 'bench' / 'stack_run.py')] + \
+            (['--driver-events'] if driver_events else []) + ([] if stack else ['--four'])
     proc = subprocess.Popen([*chugo, 'run', 'step', '--controller', 'proposed',
                              '--profile', 'climbing', '--summary-json', str(summary_path)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -349,13 +351,16 @@ def main() -> int:
     parser.add_argument('--stack', action='store_true',
                         help='the four control nodes as one control_stack process (the '
                         'real-time chain, and the lockstep run through bench/stack_run.py)')
+    parser.add_argument('--driver-events', action='store_true',
+                        help="lockstep: chugo run's own node on the events executor")
     parser.add_argument('--output', default=str(RESULTS / 'control_loop.json'))
     args = parser.parse_args()
     env = ros_environment(domain_id=reserve_domain_id())
     env['CHUGO_EXECUTOR'] = args.executor
     load_start = load_average()
     results = {'rates': {}, 'lockstep_rtf': None, 'executor': args.executor,
-               'seconds_per_rate': args.seconds, 'control_stack': args.stack}
+               'seconds_per_rate': args.seconds, 'control_stack': args.stack,
+               'driver_events': args.driver_events}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
             print(f'rate {rate} Hz ...', flush=True)
@@ -365,7 +370,7 @@ def main() -> int:
     if not args.skip_lockstep:
         print('lockstep closed loop ...', flush=True)
         with tempfile.TemporaryDirectory() as tmp:
-            results.update(measure_lockstep(env, Path(tmp), args.stack))
+            results.update(measure_lockstep(env, Path(tmp), args.stack, args.driver_events))
             print(json.dumps(results['lockstep']), flush=True)
     results['core'] = measure_core()
     results['machine'] = {'cpus': os.cpu_count(), 'python': platform.python_version(),

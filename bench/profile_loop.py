@@ -53,7 +53,7 @@ GROUPS = [
     ('PyBullet stepping', ['stepSimulation']),
     ('PyBullet queries for the sample (simulator._measure)', ['_measure (']),
     ('publishing (serialize + DDS write)', ['publish (', 'rcl_publish', 'rmw_publish',
-                                           '_convert_from_py', 'DataWriterImpl::write']),
+                                            '_convert_from_py', 'DataWriterImpl::write']),
     ('taking (DDS read + deserialize)', ['take_message', 'rcl_take', 'rmw_take',
                                          '_convert_to_py', 'DataReaderImpl::read',
                                          'DataReaderImpl::take']),
@@ -73,7 +73,7 @@ GROUPS = [
                                         'EventsExecutor', 'rcl_wait', 'wait_set',
                                         'spin_once', 'rclpy/timer', 'rclpy/node.py',
                                         'rclpy/time_source', '_rclpy_pybind11', 'librcl',
-                                        'rclcpp', 'run_node']),
+                                        'rclcpp']),
     ('DDS (Fast DDS in the main thread, rest)', ['eprosima', 'fastdds', 'fastrtps']),
 ]
 
@@ -84,8 +84,8 @@ def group_of(stack: list) -> str:
     if any(frame.startswith(IDLE_LEAVES) for frame in stack[-3:]):
         return None
     # The entry point's frames (script, main(), run_node) hold every sample: not a group.
-    stack = [f for f in stack if not f.startswith(('main (', 'run_node (', '<module> ('))
-             or '_find_and_load' in f]
+    entry = ('main (', 'run_node (', 'run_nodes (', '<module> (')
+    stack = [f for f in stack if not f.startswith(entry) or '_find_and_load' in f]
     for name, keys in GROUPS:
         if any(k in frame for frame in stack for k in keys):
             return name
@@ -185,8 +185,9 @@ def run_episode(env, tmp: Path, profile: bool, native: bool, rate: int, argv: li
                 stack: bool = False, driver_events: bool = False) -> dict:
     """Run one episode; return per process CPU s, threads and (if profiled) the samples."""
     summary = tmp / 'summary.json'
-    cmd = chugo_command(stack, driver_events) + ['run', 'step', '--controller', 'proposed', '--profile',
-                                  'climbing', '--summary-json', str(summary), *argv]
+    cmd = chugo_command(stack, driver_events) + [
+        'run', 'step', '--controller', 'proposed', '--profile', 'climbing', '--summary-json',
+        str(summary), *argv]
     load_start = round(os.getloadavg()[0], 2)
     start = time.monotonic()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -346,7 +347,7 @@ def main() -> int:
     out = {'command': 'nice -n 10 .venv/bin/python bench/profile_loop.py '
                       + ' '.join(sys.argv[1:]),
            'rate_hz': args.rate, 'native': not args.no_native, 'code': args.code,
-           'profiled_run': profiled, 'cpu_run': {k: v for k, v in cpu_run.items()}}
+           'profiled_run': profiled, 'cpu_run': dict(cpu_run)}
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(out, indent=2) + '\n')
