@@ -263,8 +263,9 @@ def write_markdown(out: dict, path: Path) -> None:
     cpu_run = out['cpu_run']
     sim_s = cpu_run['sim_s'] or 1.0
     lines = ['# Lockstep loop profile', '',
-             f'`{out["command"]}`: one episode (`chugo run step --controller proposed '
-             '--profile climbing`: 0.09 m step, lockstep, 100 Hz control) sampled by '
+             f'`{out["command"]}`: one `chugo run step --controller proposed --profile '
+             f'climbing {" ".join(out.get("run_args", []))}` (lockstep, 100 Hz control) '
+             'sampled by '
              f'py-spy at {out["rate_hz"]} Hz{" with native frames" if out["native"] else ""}'
              ' in every process; the CPU seconds come from a second, unprofiled run '
              f'(sim {cpu_run["sim_s"]:.2f} s, wall {cpu_run["wall_s"]} s with start-up, '
@@ -319,9 +320,15 @@ def main() -> int:
                         help="the driver's node on the events executor (bench/stack_run.py)")
     parser.add_argument('--no-spy', action='store_true',
                         help='no profile: only the CPU seconds per process (JSON output)')
+    parser.add_argument('--markdown-only', action='store_true',
+                        help='rewrite the .md from the --output JSON (no run)')
     parser.add_argument('--keep', metavar='DIR', help='keep the raw py-spy files here')
     parser.add_argument('run_args', nargs='*', help='more `chugo run` arguments (after --)')
     args = parser.parse_args()
+    if args.markdown_only:
+        out = json.loads(Path(args.output).read_text())
+        write_markdown(out, Path(args.output).with_suffix('.md'))
+        return 0
     from chugo_vehicle.ros_env import reserve_domain_id, ros_environment
     env = ros_environment(domain_id=reserve_domain_id())
     env['CHUGO_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
@@ -345,8 +352,9 @@ def main() -> int:
             cpu_run = run_episode(env, Path(tmp), False, False, args.rate, args.run_args,
                                   args.stack, args.driver_events)
     out = {'command': 'nice -n 10 .venv/bin/python bench/profile_loop.py '
-                      + ' '.join(sys.argv[1:]),
+                      + ' '.join(a if ' ' not in a else repr(a) for a in sys.argv[1:]),
            'rate_hz': args.rate, 'native': not args.no_native, 'code': args.code,
+           'run_args': args.run_args,
            'profiled_run': profiled, 'cpu_run': dict(cpu_run)}
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)

@@ -53,6 +53,11 @@ __all__ = ['MODES', 'PARAMETERS', 'SimNodeParams', 'VehicleSimNode', 'build_simu
 #: robot_description: reliable, transient local (late joiners get the URDF).
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Lockstep, native interface: how long sample 0 waits for an answer. The control nodes'
+#: stamp policy rejects stamp 0 (core/stamps.py), so none comes and sample 0 always ended
+#: as a missed cycle after the full ``lockstep_timeout_s`` (2 s of wall per episode); it
+#: is still counted as one, with the held (zero) torques, only sooner.
+FIRST_SAMPLE_WAIT_S = 0.05
 LEVELS = {RunState.RUNNING: DiagnosticStatus.OK, RunState.SUCCESS: DiagnosticStatus.OK,
           RunState.TIMEOUT: DiagnosticStatus.WARN, RunState.FAILURE: DiagnosticStatus.ERROR}
 
@@ -103,6 +108,10 @@ class VehicleSimNode(Node):
             else 1.0 / self.params.control_rate_hz
         self._timer = self.create_timer(period, self._on_timer, clock=self._steady)
         self._timer.cancel()
+        self._first_timer = self.create_timer(
+            min(FIRST_SAMPLE_WAIT_S, self.params.lockstep_timeout_s), self._on_first_timer,
+            clock=self._steady)
+        self._first_timer.cancel()
         self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
         self.get_logger().info(
@@ -149,6 +158,7 @@ class VehicleSimNode(Node):
             return response
         self._start_timer.cancel()
         self._timer.cancel()
+        self._first_timer.cancel()
         if self._exit_timer is not None:
             self._exit_timer.cancel()
         self.sim.close()
@@ -189,6 +199,21 @@ class VehicleSimNode(Node):
                 f'no controller after {self.params.graph_wait_s} s: starting anyway')
         self._publish(self.sim.sample())
         self._timer.reset()
+        if self.params.mode == 'lockstep' and self._face is None and \
+                self.sim.sample().stamp_ns == 0 and \
+                self.params.lockstep_timeout_s > FIRST_SAMPLE_WAIT_S:
+            self._first_timer.reset()
+
+    def _on_first_timer(self):
+        """Sample 0 unanswered (no stamp-0 answer comes): the missed cycle, without 2 s."""
+        self._first_timer.cancel()
+        if self.sim.status.ended or self.sim.sample().stamp_ns != 0 or self._torque_ready:
+            return
+        self.missed_cycles += 1
+        self.get_logger().info(
+            f'no command for sample 0 within {FIRST_SAMPLE_WAIT_S} s (the stamp policy '
+            'rejects stamp 0): holding the zero torques (1 missed)')
+        self._advance()
 
     def _refuse_changes(self, changes):
         names = [p.name for p in changes
