@@ -2,7 +2,8 @@
 
 Publishes (``docs/interfaces.md``): ``clock``, ``wheel_states``, ``analog_inputs``,
 ``robot_description`` (transient local), and the ground truth ``sim/odom``,
-``sim/body_configuration``, ``sim/wheel_ground_truth``, ``sim/scenario_status``.
+``sim/body_configuration``, ``sim/wheel_ground_truth`` (only while it has a reader: a
+recorder), ``sim/scenario_status``.
 Subscribes ``wheel_effort_commands`` (and ``cmd_vel`` with ``lockstep_cmd_period_s``).
 
 Lockstep (default): each sample (stamp t) is published, then the simulator steps one control
@@ -36,8 +37,9 @@ from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, named_values,
-                                         ns_to_stamp, stamp_to_ns, steady_clock)
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, float_array,
+                                         named_values, ns_to_stamp, PUBLISH_QOS,
+                                         stamp_to_ns, steady_clock)
 from chugo_vehicle.nodes._main import run_node
 from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
 from chugo_vehicle.sim.node_params import (body_twist, build_simulator, EPISODE_PARAMETERS,
@@ -51,6 +53,11 @@ __all__ = ['MODES', 'PARAMETERS', 'SimNodeParams', 'VehicleSimNode', 'build_simu
 #: robot_description: reliable, transient local (late joiners get the URDF).
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Lockstep, native interface: how long sample 0 waits for an answer. The control nodes'
+#: stamp policy rejects stamp 0 (core/stamps.py), so none comes and sample 0 always ended
+#: as a missed cycle after the full ``lockstep_timeout_s`` (2 s of wall per episode); it
+#: is still counted as one, with the held (zero) torques, only sooner.
+FIRST_SAMPLE_WAIT_S = 0.05
 LEVELS = {RunState.RUNNING: DiagnosticStatus.OK, RunState.SUCCESS: DiagnosticStatus.OK,
           RunState.TIMEOUT: DiagnosticStatus.WARN, RunState.FAILURE: DiagnosticStatus.ERROR}
 
@@ -67,29 +74,30 @@ class VehicleSimNode(Node):
         self._exit_timer = None
         self._new_episode()
         reliable, latched = CONTROL_QOS, LATCHED_QOS
-        self._clock_pub = self.create_publisher(ClockMsg, 'clock', reliable)
+        self._clock_pub = self.create_publisher(ClockMsg, 'clock', PUBLISH_QOS)
         self._face = None              # ros2_control mode: nodes/_ros2_control.py
         self._command_topic = 'wheel_effort_commands'
         if self.params.interface == 'ros2_control':
             self._face = Ros2ControlFace(self.sim.wheel_names)
             self._command_topic = self.params.command_topic
-            self._wheel_pub = self.create_publisher(JointState, 'joint_states', reliable)
-            self._analog_pub = self.create_publisher(Imu, 'imu', reliable)
+            self._wheel_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
+            self._analog_pub = self.create_publisher(Imu, 'imu', PUBLISH_QOS)
             self.create_subscription(Float64MultiArray, self._command_topic,
                                      self._on_array_command, reliable)
         else:
-            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', reliable)
-            self._analog_pub = self.create_publisher(JointState, 'analog_inputs', reliable)
+            self._wheel_pub = self.create_publisher(JointState, 'wheel_states', PUBLISH_QOS)
+            self._analog_pub = self.create_publisher(JointState, 'analog_inputs',
+                                                     PUBLISH_QOS)
             self.create_subscription(JointState, 'wheel_effort_commands', self._on_command,
                                      reliable)
         self._desc_pub = self.create_publisher(String, 'robot_description', latched)
-        self._odom_pub = self.create_publisher(Odometry, 'sim/odom', reliable)
+        self._odom_pub = self.create_publisher(Odometry, 'sim/odom', PUBLISH_QOS)
         self._config_pub = self.create_publisher(JointState, 'sim/body_configuration',
-                                                 reliable)
+                                                 PUBLISH_QOS)
         self._truth_pub = self.create_publisher(JointState, 'sim/wheel_ground_truth',
-                                                reliable)
+                                                PUBLISH_QOS)
         self._status_pub = self.create_publisher(DiagnosticStatus, 'sim/scenario_status',
-                                                 reliable)
+                                                 PUBLISH_QOS)
         self._cmd_period_ns = int(round(self.params.lockstep_cmd_period_s * 1e9)) \
             if self.params.mode == 'lockstep' else 0
         self._step_ns = int(round(1e9 / self.params.control_rate_hz))
@@ -100,6 +108,11 @@ class VehicleSimNode(Node):
             else 1.0 / self.params.control_rate_hz
         self._timer = self.create_timer(period, self._on_timer, clock=self._steady)
         self._timer.cancel()
+        self._first_timer = self.create_timer(
+            min(FIRST_SAMPLE_WAIT_S, self.params.lockstep_timeout_s), self._on_first_timer,
+            clock=self._steady)
+        self._first_timer.cancel()
+        self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
         self.get_logger().info(
             f'scenario {self.sim.scenario.name} ({self.sim.scenario.terrain.kind}), '
@@ -145,12 +158,14 @@ class VehicleSimNode(Node):
             return response
         self._start_timer.cancel()
         self._timer.cancel()
+        self._first_timer.cancel()
         if self._exit_timer is not None:
             self._exit_timer.cancel()
         self.sim.close()
         self.sim, self.params = sim, params
         self.episode += 1
         self._new_episode()
+        self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
         self.get_logger().info(
             f'episode {self.episode}: scenario {sim.scenario.name}, profile '
@@ -184,6 +199,21 @@ class VehicleSimNode(Node):
                 f'no controller after {self.params.graph_wait_s} s: starting anyway')
         self._publish(self.sim.sample())
         self._timer.reset()
+        if self.params.mode == 'lockstep' and self._face is None and \
+                self.sim.sample().stamp_ns == 0 and \
+                self.params.lockstep_timeout_s > FIRST_SAMPLE_WAIT_S:
+            self._first_timer.reset()
+
+    def _on_first_timer(self):
+        """Sample 0 unanswered (no stamp-0 answer comes): the missed cycle, without 2 s."""
+        self._first_timer.cancel()
+        if self.sim.status.ended or self.sim.sample().stamp_ns != 0 or self._torque_ready:
+            return
+        self.missed_cycles += 1
+        self.get_logger().info(
+            f'no command for sample 0 within {FIRST_SAMPLE_WAIT_S} s (the stamp policy '
+            'rejects stamp 0): holding the zero torques (1 missed)')
+        self._advance()
 
     def _refuse_changes(self, changes):
         names = [p.name for p in changes
@@ -294,34 +324,51 @@ class VehicleSimNode(Node):
             self._timer.reset()
 
     # -------------------------------------------------------------- publishing
-    def _publish(self, sample):
-        stamp = ns_to_stamp(sample.stamp_ns)
-        self._clock_pub.publish(ClockMsg(clock=stamp))
+    def _build_messages(self):
+        """Build the per-sample messages once (names set once); :meth:`_publish` refills."""
         names = list(self.sim.wheel_names)
+        self._clock_msg = ClockMsg()
+        self._wheels_msg = JointState(name=names)
+        self._analog_msg = JointState(name=list(self.sim.analog_names))
+        self._q_msg = JointState(name=list(BodyConfiguration.NAMES))
+        self._ground_msg = JointState(name=names)
+        self._odom_msg = Odometry()
+        self._odom_msg.header.frame_id = 'world'
+        self._odom_msg.child_frame_id = 'base_link'
+
+    def _publish(self, sample):
+        # Messages built once and refilled; arrays assigned as array('d') (the generated
+        # setters check a list element by element): the same values, less Python per sample.
+        stamp = ns_to_stamp(sample.stamp_ns)
+        self._clock_msg.clock = stamp
+        self._clock_pub.publish(self._clock_msg)
         if self._face is not None:     # ros2_control mode
             self._wheel_pub.publish(self._face.joint_states(stamp, sample))
             self._analog_pub.publish(self._face.imu(stamp, sample))
         else:
-            wheels = JointState(name=names, position=sample.wheel_position_rad.tolist(),
-                                velocity=sample.wheel_velocity_radps.tolist(),
-                                effort=sample.wheel_effort_nm.tolist())
+            wheels = self._wheels_msg
             wheels.header.stamp = stamp
+            wheels.position = float_array(sample.wheel_position_rad)
+            wheels.velocity = float_array(sample.wheel_velocity_radps)
+            wheels.effort = float_array(sample.wheel_effort_nm)
             self._wheel_pub.publish(wheels)
-            analog = JointState(name=list(self.sim.analog_names),
-                                position=sample.analog_v.tolist())
+            analog = self._analog_msg
             analog.header.stamp = stamp
+            analog.position = float_array(sample.analog_v)
             self._analog_pub.publish(analog)
         truth = sample.truth
         self._odom_pub.publish(self._odometry(stamp, truth))
-        q = JointState(name=list(BodyConfiguration.NAMES),
-                       position=truth.configuration.as_array().tolist())
+        q = self._q_msg
         q.header.stamp = stamp
+        q.position = float_array(truth.configuration.as_array())
         self._config_pub.publish(q)
-        ground = JointState(name=names, position=truth.contact_angle_rad.tolist(),
-                            velocity=truth.axle_speed_mps.tolist(),
-                            effort=truth.normal_force_n.tolist())
-        ground.header.stamp = stamp
-        self._truth_pub.publish(ground)
+        if self._truth_pub.get_subscription_count() > 0:   # read by recorders only
+            ground = self._ground_msg
+            ground.header.stamp = stamp
+            ground.position = float_array(truth.contact_angle_rad)
+            ground.velocity = float_array(truth.axle_speed_mps)
+            ground.effort = float_array(truth.normal_force_n)
+            self._truth_pub.publish(ground)
         status = self.sim.status
         if status.ended or sample.step % 10 == 0:
             self._publish_status(sample, status)
@@ -349,10 +396,8 @@ class VehicleSimNode(Node):
         self._status_pub.publish(msg)
 
     def _odometry(self, stamp, truth):
-        msg = Odometry()
+        msg = self._odom_msg
         msg.header.stamp = stamp
-        msg.header.frame_id = 'world'
-        msg.child_frame_id = 'base_link'
         pose = msg.pose.pose
         pose.position.x, pose.position.y, pose.position.z = truth.base_position_m.tolist()
         (pose.orientation.x, pose.orientation.y, pose.orientation.z,
