@@ -31,6 +31,8 @@ reference_generator:
     model: proposed                  # proposed | fixed | oracle | traction
     use_stamped_cmd_vel: false
     cmd_vel_timeout_s: 0.5           # older cmd_vel -> zero references
+    lockstep_cmd_period_s: 0.0       # lockstep driver's command period (chugo run: 0.05), 0 = off
+    cmd_wait_s: 0.5                  # longest wall wait for that command
     cmd_linear_max_mps: 2.0          # faster commands are rejected as garbage
     cmd_angular_max_radps: 6.0
     max_linear_velocity_mps: 0.0     # optional limits, 0 = off

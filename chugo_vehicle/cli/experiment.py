@@ -68,6 +68,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--seed', type=int, default=0, help='base seed: run k has seed+k')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
                         help='runs at once (default: the number of CPUs)')
+    parser.add_argument('--control-stack', action='store_true',
+                        help='graph and live engines: the four control nodes of every run in '
+                        'one control_stack process (chugo run --control-stack)')
     parser.add_argument('--engine', default=DEFAULT_ENGINE,
                         help=f'how a run is executed: {", ".join(ENGINES)} (eval/episode.py; '
                         f"default {DEFAULT_ENGINE}: the nodes' classes in-process, recorded "
@@ -213,6 +216,9 @@ def _validate(args) -> dict:
 def run(args) -> int:
     """Run the evaluation (or the calibration) and write ``runs/<name>/``."""
     sel = _validate(args)
+    if args.control_stack:          # the chugo run processes of the runs inherit it
+        from chugo_vehicle.cli.run import CONTROL_STACK_ENV
+        os.environ[CONTROL_STACK_ENV] = '1'
     name = args.name or datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(args.runs_dir) / name
     (out / 'bags').mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,9 @@ from chugo_vehicle.nodes._main import StopRequest
 
 CONTROLLERS = MODEL_NAMES
 INTERFACES = ('native', 'ros2_control')
+#: ``chugo run --control-stack`` by default (how ``chugo experiment --control-stack`` passes
+#: it to the runs it starts).
+CONTROL_STACK_ENV = 'CHUGO_CONTROL_STACK'
 #: What an entry of ``--episodes FILE`` may set (the rest comes from the command line).
 EPISODE_KEYS = ('scenario', 'seed', 'height', 'angle', 'profile', 'mu_static', 'mu_kinetic')
 
@@ -74,6 +77,12 @@ def add_parser(subparsers) -> None:
                         help='native (wheel_states / analog_inputs / wheel_effort_commands) or '
                         'ros2_control (joint_states + imu in, a Float64MultiArray on '
                         'effort_controller/commands out; docs/interfaces.md)')
+    parser.add_argument('--control-stack', action='store_true',
+                        default=os.environ.get(CONTROL_STACK_ENV) == '1',
+                        help='run the four control nodes in one control_stack process on one '
+                        'executor (same node names, topics, services and streams; cheaper in '
+                        'lockstep); default on if the environment sets '
+                        f'{CONTROL_STACK_ENV}=1')
     parser.add_argument('--video', metavar='FILE',
                         help='render the run to an animated GIF (PyBullet TinyRenderer, '
                         'offscreen, side view; from the recorded bag, a temporary one '

@@ -163,6 +163,11 @@ def allocation_for(model: str) -> str:
     return 'load' if ReferenceModel.parse(model) is ReferenceModel.TRACTION else 'none'
 
 
+#: ``chugo run``'s driver, in lockstep: one stamped cmd_vel per this much sim time, and the
+#: simulator waits for each before its next sample (vehicle_sim ``lockstep_cmd_period_s``).
+LOCKSTEP_CMD_PERIOD_S = 0.05
+
+
 def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
                   realtime: bool = False, traction_mu: float | None = None) -> dict:
     """Return the parameters ``chugo run`` gives control node ``node`` beyond controller.yaml.
@@ -176,6 +181,8 @@ def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
         out['model'] = controller
         if stamped_cmd_vel:                 # the run's driver stamps each command
             out['use_stamped_cmd_vel'] = True
+            if not realtime:                # ... one per LOCKSTEP_CMD_PERIOD_S of sim time
+                out['lockstep_cmd_period_s'] = LOCKSTEP_CMD_PERIOD_S
     elif node == 'traction_controller':
         out['allocation'] = allocation_for(controller)
         if traction_mu is not None and out['allocation'] == 'load':
@@ -197,6 +204,12 @@ def reference_specs() -> list[ParamSpec]:
                   read_only=True),
         ParamSpec('cmd_vel_timeout_s', 0.5, 'older cmd_vel gives zero references [s]',
                   1e-3, 60.0),
+        ParamSpec('lockstep_cmd_period_s', 0.0, 'stamped cmd_vel, lockstep: a command comes '
+                  'stamped at every multiple of this; a sample after one waits (wall, at most '
+                  'cmd_wait_s) until that command is here (0 = off) [s]', 0.0, 10.0,
+                  read_only=True),
+        ParamSpec('cmd_wait_s', 0.5, 'longest wall wait of a sample for its stamped command '
+                  '[s]', 0.0, 10.0),
         ParamSpec('cmd_linear_max_mps', 2.0, 'a cmd_vel faster than this is rejected as '
                   'garbage [m/s]', 1e-3, 100.0),
         ParamSpec('cmd_angular_max_radps', 6.0, 'a cmd_vel yaw rate beyond this is rejected '
@@ -220,6 +233,8 @@ class ReferenceSettings:
     model: ReferenceModel
     use_stamped_cmd_vel: bool
     cmd_vel_timeout_s: float
+    lockstep_cmd_period_s: float
+    cmd_wait_s: float
     cmd_linear_max_mps: float
     cmd_angular_max_radps: float
     max_linear_velocity_mps: float

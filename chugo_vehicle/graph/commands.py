@@ -67,6 +67,20 @@ def control_argv(args, name: str) -> list[str]:
     return node_argv(config_path('controller.yaml'), *overrides)
 
 
+def stack_argv(args) -> list[str]:
+    """Return the command line of one ``control_stack`` process running the control nodes.
+
+    The same parameter file and the same per-node overrides as :func:`control_argv`, each
+    override addressed to its node (``-p NODE:key:=value``).
+    """
+    from chugo_vehicle.nodes.control_stack import NODES, stack_args
+    per_node = {}
+    for name in NODES:
+        argv = control_argv(args, name)
+        per_node[name] = [item for flag, item in zip(argv, argv[1:]) if flag == '-p']
+    return node_argv(config_path('controller.yaml')) + stack_args(per_node)
+
+
 def sim_argv(args, live: bool = False) -> list[str]:
     """Return vehicle_sim's command line for ``args`` (``live``: the first of many episodes)."""
     overrides = [f'scenario:={args.scenario}', f'seed:={args.seed}',

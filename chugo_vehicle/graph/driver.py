@@ -11,11 +11,13 @@ from __future__ import annotations
 import time
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import LOCKSTEP_CMD_PERIOD_S
 from chugo_vehicle.eval.stages import Driver
 from chugo_vehicle.graph.alpha_error import AlphaErrorMonitor
 
 CMD_VEL_PERIOD_S = 0.05          # 20 Hz, well inside cmd_vel_timeout_s = 0.5 s
-CMD_VEL_SIM_PERIOD_NS = 50_000_000  # once the simulator runs: one cmd_vel per 50 ms of sim time
+#: once the simulator runs: one cmd_vel per 50 ms of sim time (the generator waits for each)
+CMD_VEL_SIM_PERIOD_NS = round(LOCKSTEP_CMD_PERIOD_S * 1e9)
 CMD_VEL_STALL_S = 0.25           # no sample for this long (wall): repeat the last cmd_vel
 
 
@@ -33,7 +35,7 @@ class GraphDriver:
         from geometry_msgs.msg import TwistStamped
         from nav_msgs.msg import Odometry
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
@@ -45,7 +47,11 @@ class GraphDriver:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.stop = stop
         self.node = rclpy.create_node('chugo_run', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # the events executor takes the driver's ~300 messages per simulated second at about
+        # half the single-threaded executor's CPU (bench/results/loop_profile.md)
+        # the events executor takes the driver's ~300 messages per simulated second at about
+        # half the single-threaded executor's CPU (bench/results/loop_profile.md)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.status = None

@@ -171,14 +171,17 @@ class EpisodeGraph:
         The control nodes and the recorder first, then (once they are matched) the
         simulator, which publishes its first sample at start-up.
         """
-        from chugo_vehicle.graph.commands import control_argv, sim_argv
+        from chugo_vehicle.graph.commands import control_argv, sim_argv, stack_argv
         from chugo_vehicle.graph.driver import GraphDriver
         from chugo_vehicle.graph.supervisor import executable
         args = self.args
         self.driver = GraphDriver(self.supervisor.domain_id, episode.command,
                                   not args.no_cmd_vel, args.heading_gain, self.stop_request)
-        for name in CONTROL_NODES:
-            self.supervisor.start(name, control_argv(args, name))
+        if getattr(args, 'control_stack', False):     # the four nodes in one process
+            self.supervisor.start('control_stack', stack_argv(args))
+        else:
+            for name in CONTROL_NODES:
+                self.supervisor.start(name, control_argv(args, name))
         if episode.bag is not None:
             if executable('bag_recorder') is None:
                 print('chugo run: warning: bag_recorder is not installed; not recording',

@@ -33,9 +33,12 @@ from chugo_vehicle.ros_env import apply_ros_environment
 #: dies, however it dies (SIGTERM from the kernel via PR_SET_PDEATHSIG, a clean stop).
 PARENT_PID_ENV = 'CHUGO_PARENT_PID'
 
-#: The nodes (by node name) whose executor ``CHUGO_EXECUTOR`` chooses (default: events).
+#: The control nodes (node and executable names) between the simulator and the wheels.
 CONTROL_NODES = ('sensor_bridge', 'body_estimator', 'reference_generator',
-                 'traction_controller', 'vehicle_sim')
+                 'traction_controller')
+#: The nodes whose executor ``CHUGO_EXECUTOR`` chooses (default: events); others get the
+#: single-threaded one.
+EVENTS_EXECUTOR_NODES = CONTROL_NODES + ('vehicle_sim',)
 #: Cyclic-GC thresholds once the nodes are built (Python's default: 700, 10, 10).
 GC_THRESHOLD = (20000, 20, 20)
 PROFILE_ENV = 'CHUGO_PROFILE_DIR'
@@ -62,7 +65,7 @@ def run_nodes(node_factories, args=None, executor_factory=None) -> int:
         order; every node gets the same command line, ``-p node:name:=value`` targets one).
     :param executor_factory: optional callable returning an executor; default from
         ``CHUGO_EXECUTOR`` (:func:`default_executor`) if every node is one of
-        :data:`CONTROL_NODES`, else the single-threaded one.
+        :data:`EVENTS_EXECUTOR_NODES`, else the single-threaded one.
     :returns: the process exit code (0 on a clean stop, 1 on a configuration error: a bad
         command line, parameter file or parameter value gives one line on stderr, never a
         traceback).
@@ -92,7 +95,7 @@ def run_nodes(node_factories, args=None, executor_factory=None) -> int:
         for factory in node_factories:
             nodes.append(factory())
         if executor_factory is None:
-            executor = default_executor(all(n.get_name() in CONTROL_NODES for n in nodes))
+            executor = default_executor(all(n.get_name() in EVENTS_EXECUTOR_NODES for n in nodes))
         else:
             executor = executor_factory()
         for node in nodes:

@@ -26,7 +26,8 @@ from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values,
-                                         offer_reset, OK, on_parameter_change, stamp_to_s, WARN)
+                                         offer_reset, OK, on_parameter_change, PUBLISH_QOS,
+                                         stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Samples kept per input stream while waiting for the other two of the same stamp.
@@ -75,8 +76,8 @@ class BodyEstimator(Node):
         self._stamps = {'passive_joint_states': StampGuard(), 'body_tilt': StampGuard(),
                         'wheel_states': StampGuard()}
         self._config_pub = self.create_publisher(JointState, 'body_configuration',
-                                                 CONTROL_QOS)
-        self._odom_pub = self.create_publisher(Odometry, 'odom', CONTROL_QOS)
+                                                 PUBLISH_QOS)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', PUBLISH_QOS)
         self.create_subscription(JointState, 'passive_joint_states', self._on_joints,
                                  CONTROL_QOS)
         self.create_subscription(Vector3Stamped, 'body_tilt', self._on_tilt, CONTROL_QOS)

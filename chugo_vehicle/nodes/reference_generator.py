@@ -12,11 +12,19 @@ takes effect from the first sample stamped after s and its age is the sample's s
 s, so a lockstep run applies each command at the same sample however fast the machine is
 (the first sample also takes a command stamped at its own stamp). A zero stamp means
 "unstamped": in effect at once, its age taken on the node clock as for ``Twist``.
+
+With ``lockstep_cmd_period_s`` P > 0 as well (``chugo run`` in lockstep) the driver stamps a
+command at every multiple of P and the simulator waits for it before its next sample; the
+command and the sample reach this node by different paths, so a sample waits (wall time, at
+most ``cmd_wait_s``, else counted as ``cmd_vel_late``) until the episode's first command and,
+after a multiple of P, the command stamped at that multiple are here. Every run then
+computes each sample with the same command.
 """
 from __future__ import annotations
 
 from collections import deque
 import math
+import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
@@ -31,7 +39,7 @@ from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values,
                                          offer_reset, OK, on_parameter_change, PUBLISH_QOS,
-                                         stamp_to_s, WARN)
+                                         stamp_to_ns, stamp_to_s, steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Stamped commands kept while waiting for the sample they take effect at.
@@ -73,6 +81,14 @@ class ReferenceGenerator(Node):
                                  lambda m: self._on_configuration(m, oracle=True),
                                  CONTROL_QOS)
         self.diag.values['model'] = self.settings.model.value
+        # Lockstep with a stamped driver: a configuration sample waits here (wall time) for
+        # the command stamped at the last multiple of lockstep_cmd_period_s before it.
+        self._held = None                  # (msg, oracle, wall deadline [s]) of that sample
+        self._latest_cmd_ns = None         # stamp of the newest stamped command [ns]
+        self._commanded = False            # a command has come this episode
+        self._hold_timer = self.create_timer(0.002, self._on_hold_timer,
+                                             clock=steady_clock())
+        self._hold_timer.cancel()
 
     def reset_episode(self):
         """Forget the timeline, the commands and the rate limiter (``~/reset``).
@@ -83,6 +99,10 @@ class ReferenceGenerator(Node):
         self._stamps.reset()
         self._cmd = None
         self._stamped.clear()
+        self._held = None
+        self._hold_timer.cancel()
+        self._latest_cmd_ns = None
+        self._commanded = False
         self._last_twist = None
         self._last_t = None
         self._last_ratios = None
@@ -97,6 +117,42 @@ class ReferenceGenerator(Node):
         if twist is not None:
             stamp = stamp_to_s(msg.header.stamp)
             self._stamped.append((stamp if stamp > 0.0 else None, self._now_s(), twist))
+            self._commanded = True
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+            if stamp_ns > 0 and (self._latest_cmd_ns is None or stamp_ns > self._latest_cmd_ns):
+                self._latest_cmd_ns = stamp_ns
+            if self._held is not None and not self._must_wait(self._held[0]):
+                self._release()
+
+    def _must_wait(self, msg: JointState) -> bool:
+        """Return True if the stamped command this sample is computed with is still due.
+
+        In lockstep the driver stamps a command at every multiple of lockstep_cmd_period_s
+        and the simulator waits for it before its next sample; the sample after that
+        multiple must use it, whichever of the two messages the executor hands over first.
+        """
+        s = self.settings
+        if not s.use_stamped_cmd_vel or s.lockstep_cmd_period_s <= 0.0:
+            return False
+        period_ns = round(s.lockstep_cmd_period_s * 1e9)
+        if not self._commanded:            # the driver's first (unstamped) command
+            return True
+        due_ns = (stamp_to_ns(msg.header.stamp) - 1) // period_ns * period_ns
+        return due_ns > 0 and (self._latest_cmd_ns is None or self._latest_cmd_ns < due_ns)
+
+    def _release(self):
+        """Compute the held sample now."""
+        msg, oracle, _ = self._held
+        self._held = None
+        self._hold_timer.cancel()
+        self._compute(msg, oracle)
+
+    def _on_hold_timer(self):
+        if self._held is None:
+            self._hold_timer.cancel()
+        elif time.monotonic() >= self._held[2]:
+            self.diag.count('cmd_vel_late')        # computed with the command in effect
+            self._release()
 
     def _on_cmd(self, msg: Twist):
         twist = self._checked_twist(msg)
@@ -131,6 +187,17 @@ class ReferenceGenerator(Node):
         model = self.settings.model
         if oracle != (model is ReferenceModel.ORACLE):
             return
+        if self._held is not None:         # a newer sample: the held one goes first
+            self.diag.count('cmd_vel_late')
+            self._release()
+        if self._must_wait(msg):
+            self._held = (msg, oracle, time.monotonic() + self.settings.cmd_wait_s)
+            self._hold_timer.reset()
+            return
+        self._compute(msg, oracle)
+
+    def _compute(self, msg: JointState, oracle: bool):
+        """Take one configuration sample and publish its wheel references."""
         stream = 'sim_body_configuration' if oracle else 'body_configuration'
         self.diag.tick(stream)
         try:
@@ -175,7 +242,7 @@ class ReferenceGenerator(Node):
         twist = limit_twist(twist, self._last_twist, dt, s)
         self._last_twist = twist
         try:
-            omega, result = self.kinematics.wheel_references(twist, q, model)
+            omega, result = self.kinematics.wheel_references(twist, q, s.model)
         except ChugoError as exc:
             self.diag.drop('kinematics_rejected', str(exc))
             return

@@ -54,7 +54,8 @@ from chugo_vehicle.core.ros2_control import command_order, effort_array
 from chugo_vehicle.core.stamps import StampGuard, Verdict
 from chugo_vehicle.nodes._common import (admit_sample, CONTROL_QOS, declare_all, Diagnostics,
                                          ERROR, float_array, load_vehicle_param, named_values,
-                                         offer_reset, OK, on_parameter_change, stamp_to_ns,
+                                         offer_reset, OK, on_parameter_change, PUBLISH_QOS,
+                                         stamp_to_ns,
                                          stamp_to_s, steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
 
@@ -92,7 +93,7 @@ class TractionController(Node):
         self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
         self._ref_stamps = StampGuard()
         self._config_stamps = StampGuard()
-        self._pub = self.create_publisher(JointState, 'wheel_effort_commands', CONTROL_QOS)
+        self._pub = self.create_publisher(JointState, 'wheel_effort_commands', PUBLISH_QOS)
         self._array_pub = None
         io = declare_all(self, command_specs(self.wheel_names))   # ros2_control: at start
         wheel_joints = io['wheel_joint_names']
@@ -106,7 +107,7 @@ class TractionController(Node):
                 label=','.join(command_joints), size=len(command_joints),
                 stride=len(command_joints))]
             self._array_pub = self.create_publisher(Float64MultiArray, array_topic,
-                                                    CONTROL_QOS)
+                                                    PUBLISH_QOS)
         self.create_subscription(JointState, 'wheel_references', self._on_reference,
                                  CONTROL_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheels, CONTROL_QOS)
