@@ -7,7 +7,8 @@ side by side in one run:
 1. ``graph``: a fresh ``chugo run`` per episode (five processes, DDS discovery, recorded
    bag, read back) — runs per hour and simulated s per wall s *including start-up*;
 2. ``live``: the same episodes on one live graph (``run_many(..., 'live')``: one
-   ``chugo run --seeds``, a bag per episode, read back) — its start-up included once;
+   ``chugo run --seeds``, a bag per episode, read back) — its start-up included once; then
+   again with the four control nodes in one process (``chugo run --control-stack``);
 3. ``core``: the same episode in-process (:mod:`chugo_vehicle.eval.pipeline`), ``run_many``
    with 1 and 2 jobs (2 spawned workers, their start-up included);
 4. ``dask_workers``: the core episode as Dask tasks (``run_many(..., scheduler=)``, what
@@ -30,6 +31,7 @@ import platform
 import resource
 import time
 
+from chugo_vehicle.cli.run import CONTROL_STACK_ENV
 from chugo_vehicle.eval.episode import EpisodeSpec, run_episode, run_many
 
 REPO = Path(__file__).resolve().parent.parent
@@ -165,6 +167,11 @@ def main() -> int:
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
     live = time_live(args.live_runs)
+    os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
+    try:
+        live_stack = time_live(args.live_runs)
+    finally:
+        os.environ.pop(CONTROL_STACK_ENV)
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
     dask = dask_section(args.dask_runs)
@@ -174,6 +181,8 @@ def main() -> int:
         'runs_per_hour_fresh_graph': graph['runs_per_hour'],
         'runs_per_hour_live_graph': live['runs_per_hour'],
         'rtf_with_startup_live_graph': live['rtf_with_startup'],
+        'runs_per_hour_live_graph_control_stack': live_stack['runs_per_hour'],
+        'rtf_with_startup_live_graph_control_stack': live_stack['rtf_with_startup'],
         'runs_per_hour_core': core1['runs_per_hour'],
         'rtf_with_startup': graph['rtf_with_startup'],
         'rtf_core': core1['rtf'],
@@ -187,7 +196,8 @@ def main() -> int:
         **{k: v for k, v in dask.items() if k != 'dask_detail'},
         'load_average_start': round(load_start, 2),
         'load_average_end': round(os.getloadavg()[0], 2),
-        'detail': {'graph': graph, 'live_graph': live, 'core_jobs_1': core1,
+        'detail': {'graph': graph, 'live_graph': live, 'live_graph_control_stack': live_stack,
+                   'core_jobs_1': core1,
                    'core_jobs_2': core2},
         'dask_detail': dask['dask_detail'],
         'command': 'nice -n 10 .venv/bin/python bench/throughput.py '

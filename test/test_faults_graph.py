@@ -63,7 +63,8 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
         node_process('vehicle_sim', '--ros-args', '-p', 'scenario:=flat',
                      '-p', f'scenarios_file:={_scenarios_file(tmp_path, repo_root)}',
                      '-p', 'mode:=lockstep', '-p', 'min_subscribers:=3',
-                     '-p', 'min_analog_subscribers:=2', '-p', 'exit_on_end:=false')
+                     '-p', 'min_analog_subscribers:=2', '-p', 'min_truth_subscribers:=1',
+                     '-p', 'exit_on_end:=false')
 
         def driving(after_s: float, n: int = 20, timeout: float = 30.0) -> bool:
             """Drive until n answers stamped after ``after_s`` carry a non-zero torque."""
@@ -78,7 +79,7 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
             return False
 
         assert driving(0.0, timeout=60.0), 'the graph never drove'
-        assert driving(0.0) and odom, 'no sim/odom'
+        assert probe.spin_until(lambda: len(odom) > 0, 30.0), 'no sim/odom'
         for name in CONTROL:
             procs[name].proc.send_signal(signal.SIGKILL)
             procs[name].proc.wait(timeout=10)
