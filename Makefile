@@ -35,6 +35,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 demo: $(STAMP)
+	rm -rf runs/demo   # a rerun replaces the last demo (its bags would be refused)
 	$(BIN)/chugo experiment --name demo $(DEMO_ARGS)
 
 bench: $(STAMP)
