@@ -44,8 +44,11 @@ def _run(command: list, *args: str, tag: str):
 def _streams(bag):
     from chugo_vehicle.eval.series import read_topics
     recorded = read_topics(bag, sorted({t for t, _ in STREAMS}))
+    # Only the answers to samples (stamps on the control grid): the controller's safety
+    # zero command after the episode's last sample (its sensor timeout, stamped 1 ns after
+    # the last answer) lands in the bag or not as the recorder's stop races that timeout.
     return {(topic, field): {s: np.array(list(getattr(m, field)), dtype=float)
-                             for s, m in recorded[topic]}
+                             for s, m in recorded[topic] if s % 1_000_000 == 0}
             for topic, field in STREAMS}
 
 
