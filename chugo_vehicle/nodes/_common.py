@@ -301,6 +301,22 @@ def admit_sample(diag: Diagnostics, stream: str, guard: StampGuard,
     return t, values, verdict
 
 
+def publish_joint_state(pub, msg, stamp, position=None, velocity=None, effort=None) -> None:
+    """Stamp a reused JointState, set the given fields (as :func:`float_array`), publish it.
+
+    A field left ``None`` keeps what the message holds (the reused message of one stream
+    always sets the same fields).
+    """
+    msg.header.stamp = stamp
+    if position is not None:
+        msg.position = float_array(position)
+    if velocity is not None:
+        msg.velocity = float_array(velocity)
+    if effort is not None:
+        msg.effort = float_array(effort)
+    pub.publish(msg)
+
+
 def float_array(values) -> array.array:
     """Return float64 values as the ``array.array('d')`` a message sequence field stores.
 

@@ -25,10 +25,9 @@ from chugo_vehicle.core.params import (bridge_interface_specs, bridge_settings, 
 from chugo_vehicle.core.ros2_control import JointMap, tilt_from_quaternion
 from chugo_vehicle.core.sensors import AngleFilter
 from chugo_vehicle.core.stamps import StampGuard, Verdict
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
-                                         float_array, named_values, offer_reset, OK,
-                                         on_parameter_change, PUBLISH_QOS, stamp_to_s,
-                                         WARN)
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics, named_values,
+                                         offer_reset, OK, on_parameter_change, publish_joint_state,
+                                         PUBLISH_QOS, stamp_to_s, WARN)
 from chugo_vehicle.nodes._main import run_node
 
 #: Output joint (or tilt axis) fed by each channel.
@@ -122,21 +121,14 @@ class SensorBridge(Node):
         except ChugoError as exc:
             self._drop('joint_states', exc)
             return
-        wheels = self._wheels_msg
-        wheels.header.stamp = msg.header.stamp
-        wheels.header.frame_id = msg.header.frame_id
-        wheels.position = float_array(pos)
-        wheels.velocity = float_array(vel)
-        wheels.effort = float_array(eff) if eff is not None else float_array([])
-        self._wheels_pub.publish(wheels)
+        self._wheels_msg.header.frame_id = msg.header.frame_id
+        publish_joint_state(self._wheels_pub, self._wheels_msg, msg.header.stamp, pos, vel,
+                            eff if eff is not None else [])
         j1 = self._filters['pot_joint_1'].update(t, float(passive[0]))
         j2 = self._filters['pot_joint_2'].update(t, float(passive[1]))
-        joints = self._joints_msg
-        joints.header.stamp = msg.header.stamp
-        joints.header.frame_id = msg.header.frame_id
-        joints.position = float_array([j1[0], j2[0]])
-        joints.velocity = float_array([j1[1], j2[1]])
-        self._joints_pub.publish(joints)
+        self._joints_msg.header.frame_id = msg.header.frame_id
+        publish_joint_state(self._joints_pub, self._joints_msg, msg.header.stamp,
+                            [j1[0], j2[0]], [j1[1], j2[1]])
         self.diag.count('published')
         if self.diag.level != OK:
             self.diag.set_status(OK, 'ok')
@@ -177,16 +169,14 @@ class SensorBridge(Node):
                 f.reset()
             self.diag.count('resets')
         out = {OUTPUTS[ch]: self._filters[ch].update(t, a) for ch, a in angles.items()}
-        joints = self._joints_msg
-        joints.header.stamp = msg.header.stamp
-        joints.header.frame_id = msg.header.frame_id
-        joints.position = float_array([out['joint_1'][0], out['joint_2'][0]])
-        joints.velocity = float_array([out['joint_1'][1], out['joint_2'][1]])
+        self._joints_msg.header.frame_id = msg.header.frame_id
+        publish_joint_state(self._joints_pub, self._joints_msg, msg.header.stamp,
+                            [out['joint_1'][0], out['joint_2'][0]],
+                            [out['joint_1'][1], out['joint_2'][1]])
         tilt = self._tilt_msg
         tilt.header.stamp = msg.header.stamp
         tilt.vector.x = out['roll'][0]
         tilt.vector.y = out['pitch'][0]
-        self._joints_pub.publish(joints)
         self._tilt_pub.publish(tilt)
         self.diag.count('published')
         if self.diag.level != OK:

@@ -37,8 +37,8 @@ from std_srvs.srv import Trigger
 
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
-from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, float_array,
-                                         named_values, ns_to_stamp, PUBLISH_QOS,
+from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, named_values,
+                                         ns_to_stamp, publish_joint_state, PUBLISH_QOS,
                                          stamp_to_ns, steady_clock)
 from chugo_vehicle.nodes._main import run_node
 from chugo_vehicle.nodes._ros2_control import Ros2ControlFace
@@ -346,29 +346,18 @@ class VehicleSimNode(Node):
             self._wheel_pub.publish(self._face.joint_states(stamp, sample))
             self._analog_pub.publish(self._face.imu(stamp, sample))
         else:
-            wheels = self._wheels_msg
-            wheels.header.stamp = stamp
-            wheels.position = float_array(sample.wheel_position_rad)
-            wheels.velocity = float_array(sample.wheel_velocity_radps)
-            wheels.effort = float_array(sample.wheel_effort_nm)
-            self._wheel_pub.publish(wheels)
-            analog = self._analog_msg
-            analog.header.stamp = stamp
-            analog.position = float_array(sample.analog_v)
-            self._analog_pub.publish(analog)
+            publish_joint_state(self._wheel_pub, self._wheels_msg, stamp,
+                                sample.wheel_position_rad, sample.wheel_velocity_radps,
+                                sample.wheel_effort_nm)
+            publish_joint_state(self._analog_pub, self._analog_msg, stamp, sample.analog_v)
         truth = sample.truth
         self._odom_pub.publish(self._odometry(stamp, truth))
-        q = self._q_msg
-        q.header.stamp = stamp
-        q.position = float_array(truth.configuration.as_array())
-        self._config_pub.publish(q)
+        publish_joint_state(self._config_pub, self._q_msg, stamp,
+                            truth.configuration.as_array())
         if self._truth_pub.get_subscription_count() > 0:   # read by recorders only
-            ground = self._ground_msg
-            ground.header.stamp = stamp
-            ground.position = float_array(truth.contact_angle_rad)
-            ground.velocity = float_array(truth.axle_speed_mps)
-            ground.effort = float_array(truth.normal_force_n)
-            self._truth_pub.publish(ground)
+            publish_joint_state(self._truth_pub, self._ground_msg, stamp,
+                                truth.contact_angle_rad, truth.axle_speed_mps,
+                                truth.normal_force_n)
         status = self.sim.status
         if status.ended or sample.step % 10 == 0:
             self._publish_status(sample, status)
