@@ -6,6 +6,7 @@ previous one; every limit of 0 is off (``config/controller.yaml``, ``reference_g
 from __future__ import annotations
 
 from collections import deque
+import math
 
 import numpy as np
 
@@ -48,3 +49,14 @@ def command_in_effect(stamped: deque, t: float, first: bool, now_s: float):
         stamped.popleft()
     stamp, receipt, twist = stamped[0]
     return (t - stamp if stamp is not None else now_s - receipt), twist
+
+
+#: The driver's largest heading-hold yaw rate [rad/s].
+HEADING_RATE_LIMIT_RADPS = 1.0
+
+
+def heading_hold_rate(heading_rad: float, yaw_rad: float, gain_per_s: float) -> float:
+    """Return the driver's yaw-rate command θ̇ = gain·(ψ₀ − ψ), clamped to ±1 rad/s."""
+    error = math.remainder(heading_rad - yaw_rad, 2.0 * math.pi)
+    limit = HEADING_RATE_LIMIT_RADPS
+    return max(-limit, min(limit, gain_per_s * error))

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
-from chugo_vehicle.core.commands import command_in_effect, limit_twist
+from chugo_vehicle.core.commands import command_in_effect, heading_hold_rate, limit_twist
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
@@ -313,6 +313,5 @@ class Driver:
         if previous is None or stamp_ns // self.period_ns <= previous // self.period_ns:
             return False
         if self.heading_gain > 0.0:
-            error = math.remainder(self._yaw0 - yaw, 2.0 * math.pi)
-            self.angular[2] = max(-1.0, min(1.0, self.heading_gain * error))
+            self.angular[2] = heading_hold_rate(self._yaw0, yaw, self.heading_gain)
         return True

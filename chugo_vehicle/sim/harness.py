@@ -12,17 +12,14 @@ vehicle wedged against a step otherwise yaws away on the smallest asymmetry.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
 
 import numpy as np
 
+from chugo_vehicle.core.commands import heading_hold_rate
 from chugo_vehicle.core.kinematics import FLAT, Kinematics, ReferenceModel
 from chugo_vehicle.core.params import default_pid_gains
 from chugo_vehicle.core.pid import PidGains, WheelPid
 from chugo_vehicle.sim.simulator import RunState, SimSample, VehicleSimulator
-
-#: The driver's heading-hold output limit [rad/s] (``chugo run``'s driver clamps the same).
-HEADING_RATE_LIMIT_RADPS = 1.0
 
 
 @dataclass(frozen=True)
@@ -59,9 +56,8 @@ class ReferenceTracker:
         q = sample.truth.configuration if self.model is not ReferenceModel.FIXED else FLAT
         twist = self.twist.copy()
         if self.gains.heading_gain_per_s > 0.0 and twist[2] == 0.0:
-            error = math.remainder(self.heading_rad - sample.truth.yaw_rad, 2 * math.pi)
-            limit = HEADING_RATE_LIMIT_RADPS
-            twist[2] = max(-limit, min(limit, self.gains.heading_gain_per_s * error))
+            twist[2] = heading_hold_rate(self.heading_rad, sample.truth.yaw_rad,
+                                         self.gains.heading_gain_per_s)
         reference, _ = self.kinematics.wheel_references(twist, q, self.model)
         return reference
 
