@@ -32,7 +32,7 @@ reference_generator:
     use_stamped_cmd_vel: false
     cmd_vel_timeout_s: 0.5           # older cmd_vel -> zero references
     lockstep_cmd_period_s: 0.0       # lockstep driver's command period (chugo run: 0.05), 0 = off
-    cmd_wait_s: 0.5                  # longest wall wait for that command
+    cmd_wait_s: 0.5                  # longest wall wait for that command (chugo run: 1.0)
     cmd_linear_max_mps: 2.0          # faster commands are rejected as garbage
     cmd_angular_max_radps: 6.0
     max_linear_velocity_mps: 0.0     # optional limits, 0 = off
@@ -52,9 +52,10 @@ traction_controller:
     # torque_max_nm: tau_max of eq. (18); not set here so it defaults to (and is capped by)
     # motor.torque_limit_nm in config/vehicle.yaml.
     reference_timeout_s: 0.05        # reference older than this vs. the wheel sample -> zero torque
-    sensor_timeout_s: 0.25           # no wheel_states for this long (wall) -> zero torque
+    sensor_timeout_s: 0.25           # no wheel_states for this long (node time) -> zero torque
     reference_wait_s: 0.2            # max wait (wall) for the previous sample's reference:
-                                     # lockstep stays deterministic; chugo run --realtime sets 0.02
+                                     # lockstep stays deterministic; chugo run sets 1.0
+                                     # in lockstep, 0.02 with --realtime
     control_period_s: 0.01
     max_wheel_speed_radps: 200.0
     stop_decel_radps2: 15.0          # stale references, fresh wheels: ramp to rest (~1 m/s^2)

@@ -59,8 +59,9 @@ def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkey
     domains = [r.extra.get('domain_id') for r in graph]
     assert None not in domains and len(set(domains)) == 2 and 7 not in domains
     for g, c in zip(graph, core):
-        assert g.outcome == c.outcome == 'success', (g.reason, c.reason)
-        assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance)
+        late = {k: g.extra.get(k) for k in ('missed_cycles', 'missed_cmd_vel')}
+        assert g.outcome == c.outcome == 'success', (g.reason, c.reason, late)
+        assert (g.t_end_s, g.slip, g.disturbance) == (c.t_end_s, c.slip, c.disturbance), late
 
 
 def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):

@@ -161,6 +161,51 @@ def test_silent_wheel_states_give_one_zero_torque_command(controller):
         diags, 'traction_controller').get('sensor_timeouts', 0)) >= 1, 5.0)
 
 
+def test_sim_time_watchdog_counts_sim_time_not_a_stalled_host(ros_context, node_process):
+    """Under use_sim_time the silence is sim time: a host stall alone never zeroes the PID.
+
+    In lockstep the simulator's clock stands while it waits, so 0.6 s of wall silence must
+    not trip the 0.25 s watchdog (it would reset the PID and change the run); the clock moving
+    on 0.5 s without a wheel sample must.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from node_helpers import diagnostic_values, stamp
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    node_process('traction_controller', *controller_args('use_sim_time:=true'))
+    probe = wired_probe(ros_context, dict.fromkeys(['wheel_references', 'wheel_states'],
+                                                   JointState),
+                        {'wheel_effort_commands': JointState},
+                        {'diagnostics': DiagnosticArray})
+    try:
+        clock = probe.publisher(Clock, '/clock')
+        assert probe.spin_until(lambda: clock.get_subscription_count() > 0, 15.0)
+
+        def tick(t):
+            clock.publish(Clock(clock=stamp(t)))
+            probe.spin(0.02)
+
+        box = probe.received['wheel_effort_commands']
+        t, answered = 30.0, False
+        while t < 31.0 and not answered:      # until DDS is matched both ways
+            t = round(t + 0.01, 2)
+            tick(t)
+            answered = _step(probe, t, np.ones(7), np.zeros(7)) is not None
+        assert answered
+        n = len(box)
+        probe.spin(0.6)                       # wall silence; the sim clock stands
+        assert len(box) == n, 'a host stall tripped the sim-time watchdog'
+        tick(t + 0.5)                         # sim time goes on, no wheel sample
+        assert probe.spin_until(lambda: len(box) > n, 5.0)
+        probe.spin(0.3)
+        assert len(box) == n + 1 and list(box[n].effort) == [0.0] * 7
+        assert probe.spin_until(lambda: int(diagnostic_values(
+            probe.received['diagnostics'], 'traction_controller').get('sensor_timeouts',
+                                                                     0)) >= 1, 5.0)
+    finally:
+        probe.close()
+
+
 @pytest.fixture
 def load_controller(ros_context, node_process):
     """Start traction_controller with ``allocation:=load`` (the traction mode)."""

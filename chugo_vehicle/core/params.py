@@ -166,6 +166,12 @@ def allocation_for(model: str) -> str:
 #: ``chugo run``'s driver, in lockstep: one stamped cmd_vel per this much sim time, and the
 #: simulator waits for each before its next sample (vehicle_sim ``lockstep_cmd_period_s``).
 LOCKSTEP_CMD_PERIOD_S = 0.05
+#: ``chugo run`` in lockstep: the wall-time bound of the control nodes' waits for a message of
+#: the same cycle (the reference generator's ``cmd_wait_s``, the controller's
+#: ``reference_wait_s``). In lockstep these waits end when the message arrives, never by the
+#: bound, unless a message is lost or the host stalls; a bound the host can exceed makes the
+#: run depend on the host's load. 1 s stays below vehicle_sim's ``lockstep_timeout_s`` (2 s).
+LOCKSTEP_WAIT_S = 1.0
 
 
 def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
@@ -183,12 +189,13 @@ def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
             out['use_stamped_cmd_vel'] = True
             if not realtime:                # ... one per LOCKSTEP_CMD_PERIOD_S of sim time
                 out['lockstep_cmd_period_s'] = LOCKSTEP_CMD_PERIOD_S
+                out['cmd_wait_s'] = LOCKSTEP_WAIT_S
     elif node == 'traction_controller':
         out['allocation'] = allocation_for(controller)
         if traction_mu is not None and out['allocation'] == 'load':
             out['traction_mu'] = float(traction_mu)
-        if realtime:
-            out['reference_wait_s'] = 0.02  # hardware timing: never wait
+        # hardware timing: never wait; lockstep: a bound the host's load does not reach
+        out['reference_wait_s'] = 0.02 if realtime else LOCKSTEP_WAIT_S
     return out
 
 
@@ -273,8 +280,8 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
                   float(torque_limit_nm)),
         ParamSpec('reference_timeout_s', 0.05, 'a reference older than this (vs. the wheel '
                   'sample) gives zero torque [s]', 1e-3, 10.0),
-        ParamSpec('sensor_timeout_s', 0.25, 'no wheel_states for this long (wall time) '
-                  'publishes zero torque [s]', 1e-3, 10.0),
+        ParamSpec('sensor_timeout_s', 0.25, 'no wheel_states for this long (node time: '
+                  'wall, or sim time under use_sim_time) publishes zero torque [s]', 1e-3, 10.0),
         ParamSpec('reference_wait_s', 0.2, 'how long a wheel sample may wait for the '
                   "previous sample's reference (wall time) [s]", 0.0, 1.0),
         ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),

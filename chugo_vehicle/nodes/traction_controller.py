@@ -22,8 +22,10 @@ wheel samples keep coming → the wheels are brought to rest: the last reference
 down (one factor for all wheels, so the direction of travel is kept) at
 ``stop_decel_radps2`` and the PID tracks it, then holds 0 (zero torque if no reference was
 ever used since the start or a restart). No ``wheel_states`` for ``sensor_timeout_s`` of
-wall time → one zero-torque command stamped with the node clock. Both are counted on
-``diagnostics``.
+node time (wall time; sim time under ``use_sim_time``) → one zero-torque command stamped
+with the node clock. Both are counted on ``diagnostics``. In lockstep the sim clock stands
+while the simulator waits, so a stalled machine does not trip the watchdog and reset the
+PID: the answers stay those of the core engine however slow the host is.
 
 ros2_control: with ``effort_array_topic`` set (``chugo run --interface ros2_control`` sets
 ``effort_controller/commands``) every command also goes out as a std_msgs/Float64MultiArray
@@ -87,7 +89,7 @@ class TractionController(Node):
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
         self._pending: PendingSample | None = None   # a sample waiting for its reference
-        self._last_arrival = None          # monotonic time of the last wheel sample
+        self._last_arrival = None          # node-clock time of the last wheel sample [ns]
         self._zeroed = False
         self._last_answered_ns = None      # stamp of the last answered sample [ns]
         self._wheel_stamps = StampGuard()  # the one stamp policy (core/stamps.py)
@@ -213,7 +215,7 @@ class TractionController(Node):
         t, omega, verdict = taken
         if verdict is Verdict.RESTART:
             self._restart()
-        self._last_arrival = time.monotonic()
+        self._last_arrival = self.get_clock().now().nanoseconds
         self._zeroed = False
         if self._pending is not None:      # a newer sample supersedes the wait
             self.diag.count('reference_late')
@@ -271,7 +273,8 @@ class TractionController(Node):
     def _on_watchdog(self):
         if self._last_arrival is None or self._zeroed:
             return
-        if time.monotonic() - self._last_arrival > self.settings.sensor_timeout_s:
+        silence_ns = self.get_clock().now().nanoseconds - self._last_arrival
+        if silence_ns > self.settings.sensor_timeout_s * 1e9:
             self._zeroed = True
             self.control.last_answer_t = None     # the next answer starts dt afresh
             self.control.pid.reset()
