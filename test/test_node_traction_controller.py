@@ -199,9 +199,9 @@ def test_sim_time_watchdog_counts_sim_time_not_a_stalled_host(ros_context, node_
         assert probe.spin_until(lambda: len(box) > n, 5.0)
         probe.spin(0.3)
         assert len(box) == n + 1 and list(box[n].effort) == [0.0] * 7
+        diags = probe.received['diagnostics']
         assert probe.spin_until(lambda: int(diagnostic_values(
-            probe.received['diagnostics'], 'traction_controller').get('sensor_timeouts',
-                                                                     0)) >= 1, 5.0)
+            diags, 'traction_controller').get('sensor_timeouts', 0)) >= 1, 5.0)
     finally:
         probe.close()
 

@@ -231,13 +231,16 @@ class Diagnostics:
     def drop(self, reason_key: str, why: str) -> None:
         """Count a dropped message and warn about it, throttled per reason."""
         self.count('dropped')
-        self.count(reason_key)
         self._drops_in_period += 1
+        self.warn(reason_key, f'dropped {reason_key}', why)
+
+    def warn(self, key: str, what: str, why: str) -> None:
+        """Count ``key`` and log ``what (n so far): why``, at most once per warn period per key."""
+        self.count(key)
         now = time.monotonic()
-        if now - self._warned.get(reason_key, -1e9) >= self.warn_period_s:
-            self._warned[reason_key] = now
-            total = self.counters[reason_key]
-            self.node.get_logger().warning(f'dropped {reason_key} ({total} so far): {why}')
+        if now - self._warned.get(key, -1e9) >= self.warn_period_s:
+            self._warned[key] = now
+            self.node.get_logger().warning(f'{what} ({self.counters[key]} so far): {why}')
 
     def set_status(self, level: int, message: str) -> None:
         """Set the level and message of the next report."""

@@ -36,8 +36,9 @@ from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration, Kinematics, ReferenceModel
 from chugo_vehicle.core.params import reference_settings, reference_specs
 from chugo_vehicle.core.stamps import StampGuard, Verdict
-from chugo_vehicle.nodes._common import (COMMAND_QOS, CONTROL_QOS, declare_all, Diagnostics,
-                                         float_array, load_vehicle_param, named_values,
+from chugo_vehicle.nodes._common import (admit_sample, COMMAND_QOS, CONTROL_QOS, declare_all,
+                                         Diagnostics, float_array, load_vehicle_param,
+                                         named_values,
                                          offer_reset, OK, on_parameter_change, PUBLISH_QOS,
                                          stamp_to_ns, stamp_to_s, steady_clock, WARN)
 from chugo_vehicle.nodes._main import run_node
@@ -199,23 +200,18 @@ class ReferenceGenerator(Node):
     def _compute(self, msg: JointState, oracle: bool):
         """Take one configuration sample and publish its wheel references."""
         stream = 'sim_body_configuration' if oracle else 'body_configuration'
-        self.diag.tick(stream)
-        try:
-            t = stamp_to_s(msg.header.stamp)
+
+        def parse():
             values = named_values(msg, BodyConfiguration.NAMES, 'position')
             if np.max(np.abs(values)) > math.pi:
                 raise ChugoError('configuration angle beyond ±π')
-            q = BodyConfiguration.from_sequence(values)
-        except ChugoError as exc:
-            self.diag.drop(f'bad_{stream}', str(exc))
+            return stamp_to_s(msg.header.stamp), BodyConfiguration.from_sequence(values)
+
+        taken = admit_sample(self.diag, stream, self._stamps, parse, f'bad_{stream}',
+                             'out_of_order')
+        if taken is None:
             return
-        verdict = self._stamps.check(t)
-        if verdict is Verdict.INVALID:
-            self.diag.drop(f'bad_{stream}', self._stamps.reason)
-            return
-        if verdict is Verdict.DROP:
-            self.diag.drop('out_of_order', self._stamps.reason)
-            return
+        t, q, verdict = taken
         if verdict is Verdict.RESTART:
             # A new timeline: the rate limiter starts over (as the other nodes reset).
             self._last_t = None

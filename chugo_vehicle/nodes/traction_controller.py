@@ -84,7 +84,6 @@ class TractionController(Node):
         self._last_c = None                # c of the last answer
         self._last_age = None              # its reference's age [s]
         self._last_demand = None           # friction share s of the last load estimate
-        self._fallback_warned = {}         # allocation fallback key -> monotonic time
         self._out = JointState(name=list(self.wheel_names))
         self._refs = deque(maxlen=32)      # (stamp [s], ω_ref (n,))
         self._prev_sample_t = None         # stamp of the previous wheel sample [s]
@@ -199,12 +198,7 @@ class TractionController(Node):
 
     def _fallback(self, key: str, why: str):
         """Count an allocation fallback (eq. 19 alone) and warn about it, throttled."""
-        self.diag.count(key)
-        now = time.monotonic()
-        if now - self._fallback_warned.get(key, -1e9) >= self.diag.warn_period_s:
-            self._fallback_warned[key] = now
-            self.get_logger().warning(f'{key} ({self.diag.counters[key]} so far): {why}; '
-                                      'common saturation only')
+        self.diag.warn(key, key, f'{why}; common saturation only')
 
     def _on_wheels(self, msg: JointState):
         taken = admit_sample(self.diag, 'wheel_states', self._wheel_stamps,
