@@ -165,3 +165,40 @@ def diagnostic_values(array_msgs, node_name: str) -> dict:
                 return {kv.key: kv.value for kv in status.values} | {
                     '_level': status.level, '_message': status.message}
     return {}
+
+
+def recorded_streams(bag, streams) -> dict:
+    """Return {(topic, field): {stamp [ns]: values}} of a bag's answers to samples.
+
+    Only stamps on the 1 ms control grid: a node's safety message between samples (the
+    controller's watchdog, stamped with its clock) is not an answer to a sample.
+    """
+    import numpy as np
+    from chugo_vehicle.eval.series import read_topics
+    recorded = read_topics(bag, sorted({t for t, _ in streams}))
+    return {(topic, field): {s: np.array(list(getattr(m, field)), dtype=float)
+                             for s, m in recorded[topic] if s % 1_000_000 == 0}
+            for topic, field in streams}
+
+
+def first_difference(ours: dict, theirs: dict):
+    """Return (stamp [s], key, why) of the earliest difference of two recorded_streams, or None.
+
+    Every stream is compared: the first stream to differ in stamp order names the stage
+    where two runs parted (a missing stamp or a value that is not equal to the last bit).
+    """
+    import numpy as np
+    found = None
+    for key in theirs:
+        a, b = ours.get(key, {}), theirs[key]
+        for s in sorted(set(a) | set(b)):
+            if s not in a or s not in b:
+                why = 'missing in ' + ('ours' if s not in a else 'theirs')
+            elif not np.array_equal(a[s], b[s]):
+                why = 'values differ'
+            else:
+                continue
+            if found is None or s < found[0] * 1e9:
+                found = (s / 1e9, key, why)
+            break
+    return found

@@ -15,7 +15,7 @@ import subprocess
 import sys
 
 from conftest import SESSION_DOMAIN_ID
-import numpy as np
+from node_helpers import first_difference, recorded_streams
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -41,17 +41,6 @@ def _run(command: list, *args: str, tag: str):
                           timeout=400)
 
 
-def _streams(bag):
-    from chugo_vehicle.eval.series import read_topics
-    recorded = read_topics(bag, sorted({t for t, _ in STREAMS}))
-    # Only the answers to samples (stamps on the control grid): the controller's safety
-    # zero command after the episode's last sample (its sensor timeout, stamped 1 ns after
-    # the last answer) lands in the bag or not as the recorder's stop races that timeout.
-    return {(topic, field): {s: np.array(list(getattr(m, field)), dtype=float)
-                             for s, m in recorded[topic] if s % 1_000_000 == 0}
-            for topic, field in STREAMS}
-
-
 @pytest.mark.slow
 def test_an_episode_on_the_control_stack_equals_four_processes(tmp_path):
     common = ('step', '--controller', 'proposed', '--profile', 'climbing', '--height', '0.09',
@@ -68,9 +57,8 @@ def test_an_episode_on_the_control_stack_equals_four_processes(tmp_path):
     summaries = json.loads((tmp_path / 'stack.json').read_text())
     assert [s['seed'] for s in summaries] == [1, 3]
     assert summaries[1]['t_s'] == json.loads((tmp_path / 'fresh.json').read_text())['t_s']
-    ours, theirs = _streams(tmp_path / 'stack' / 'seed_3'), _streams(tmp_path / 'fresh')
-    for key in theirs:
-        assert len(theirs[key]) > 500, key
-        assert sorted(ours[key]) == sorted(theirs[key]), key
-        unequal = [s for s in theirs[key] if not np.array_equal(theirs[key][s], ours[key][s])]
-        assert not unequal, f'{key} differs first at t = {min(unequal) / 1e9} s'
+    ours = recorded_streams(tmp_path / 'stack' / 'seed_3', STREAMS)
+    theirs = recorded_streams(tmp_path / 'fresh', STREAMS)
+    assert all(len(theirs[key]) > 500 for key in theirs), {k: len(v) for k, v in theirs.items()}
+    late = [{k: s.get(k) for k in ('missed_cycles', 'missed_cmd_vel')} for s in summaries]
+    assert first_difference(ours, theirs) is None, (first_difference(ours, theirs), late)
