@@ -13,7 +13,12 @@ the RMS outside ±JUMP_WINDOW_S of every jump, and the detection lag, the time f
 to the estimate's crossing of the jump's midpoint (negative: early). ``before`` runs the
 estimator without the position averaging and the corner rule (``BEFORE``, EstimatorSettings
 replaced in the core engine's estimator stage — every other change since is bit-identical);
-``after`` runs the estimator and config/controller.yaml as they are.
+``previous`` without the rear-link anchor of the front axle's record (``PREVIOUS``, the
+estimator of 2026-12-16); ``after`` runs the estimator and config/controller.yaml as they are.
+
+Settings are chosen on other obstacle heights and seeds than the evaluation's (``--heights``,
+``--seed-start``, e.g. ``--heights 0.06 0.12 --seed-start 10 --seeds 3 --out …``); the
+default run (the evaluation's heights, seeds 0–5) only reports.
 
     .venv/bin/python bench/estimator_accuracy.py [--seeds N] [--profiles P ...]
     # writes bench/results/estimator_accuracy.json
@@ -39,7 +44,11 @@ from chugo_vehicle.paths import config_path
 
 GROUP_KEYS = ('alpha_rear', 'alpha_middle', 'alpha_front')
 #: EstimatorSettings that reproduce the estimator before this bench's change.
-BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False, 'front_alpha_average': 0}
+BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False, 'front_alpha_average': 0,
+          'rear_anchor': 0.0}
+#: ... and the estimator of the session after it (2026-12-16), before the rear-link anchor.
+PREVIOUS = {'rear_anchor': 0.0}
+VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'after': {}}
 #: A jump of the true α: this much between two samples [rad] ...
 JUMP_RAD = math.radians(20.0)
 #: ... and the window around it left out of the "outside jumps" RMS [s].
@@ -104,14 +113,15 @@ def _estimator_stage_settings(changes: dict):
     return make
 
 
-def measure(variant: str, scenario: str, profile: str, seeds: int, changes: dict,
-            alpha_max: float) -> dict:
+def measure(variant: str, scenario: str, profile: str, seeds, changes: dict,
+            alpha_max: float, height_m: float | None = None) -> dict:
     """Return mean / per-seed α RMS [deg] per group and the outcomes of one variant."""
     rows, clipped, moving, outside, lags, outcomes = [], [], [], [], [], []
-    for seed in range(seeds):
+    for seed in seeds:
         stages.ConfigurationEstimator = _estimator_stage_settings(changes)
         try:
-            result = run_episode(EpisodeSpec(scenario, 'proposed', profile, seed),
+            result = run_episode(EpisodeSpec(scenario, 'proposed', profile, seed,
+                                             height_m=height_m),
                                  engine='core', keep_topics=True)
         finally:
             stages.ConfigurationEstimator = ConfigurationEstimator
@@ -131,6 +141,7 @@ def measure(variant: str, scenario: str, profile: str, seeds: int, changes: dict
         return dict(zip(GROUP_KEYS, np.round(np.nanmean(values, axis=0), 2).tolist()))
     lag_groups = [[x for run in lags for x in run[k]] for k in range(3)]
     return {'variant': variant, 'scenario': scenario, 'profile': profile,
+            'height_m': height_m, 'seeds': list(seeds),
             'rms_deg_mean': mean(rows), 'clipped_rms_deg_mean': mean(clipped),
             'moving_rms_deg_mean': mean(moving),
             'outside_jumps_rms_deg_mean': mean(outside),
@@ -147,15 +158,22 @@ def main(argv=None) -> int:
     parser.add_argument('--seeds', type=int, default=6)
     parser.add_argument('--profiles', nargs='+', default=['calibrated', 'climbing'])
     parser.add_argument('--scenarios', nargs='+', default=['slope', 'step'])
+    parser.add_argument('--heights', nargs='+', type=float, default=[None],
+                        help="obstacle heights [m] (default: the scenario's own)")
+    parser.add_argument('--seed-start', type=int, default=0)
+    parser.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument('--out', type=Path, default=OUT)
     args = parser.parse_args(argv)
+    seeds = range(args.seed_start, args.seed_start + args.seeds)
     document = read_controller_yaml()
     alpha_max = float(document['reference_generator']['ros__parameters']['alpha_max_rad'])
     results = []
-    cases = [(p, sc, v) for p in args.profiles for sc in args.scenarios
-             for v in (('before', BEFORE), ('after', {}))]
-    for profile, scenario, (variant, changes) in cases:
+    cases = [(p, sc, h, v) for p in args.profiles for sc in args.scenarios
+             for h in args.heights for v in args.variants]
+    for profile, scenario, height, variant in cases:
         try:
-            row = measure(variant, scenario, profile, args.seeds, changes, alpha_max)
+            row = measure(variant, scenario, profile, seeds, VARIANTS[variant], alpha_max,
+                          height)
         except ChugoError as exc:
             print(f'estimator_accuracy: {exc}', file=sys.stderr)
             return 1
@@ -168,18 +186,20 @@ def main(argv=None) -> int:
                               ('moving', 'moving_rms_deg_mean'),
                               ('outside jumps', 'outside_jumps_rms_deg_mean'),
                               ('jump lag [s]', 'jump_lag_s_mean')))
-        print(f'{profile:10s} {scenario:5s} {variant:6s} α RMS r/m/f [deg]: {text}  '
+        label = scenario if height is None else f'{scenario}@{height:g}'
+        print(f'{profile:10s} {label:10s} {variant:8s} α RMS r/m/f [deg]: {text}  '
               f'({row["outcomes"].count("success")}/{args.seeds} success)',
               flush=True)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps({'seeds': args.seeds, 'controller': 'proposed',
-                               'engine': 'core', 'alpha_max_rad': alpha_max,
-                               'moving_mps': MOVING_MPS, 'jump_deg': math.degrees(JUMP_RAD),
-                               'jump_window_s': JUMP_WINDOW_S, 'before': BEFORE,
-                               'results': results},
-                              indent=1) + '\n',
-                   encoding='utf-8')
-    print(f'wrote {OUT}')
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({'seeds': list(seeds), 'controller': 'proposed',
+                                    'engine': 'core', 'alpha_max_rad': alpha_max,
+                                    'moving_mps': MOVING_MPS,
+                                    'jump_deg': math.degrees(JUMP_RAD),
+                                    'jump_window_s': JUMP_WINDOW_S,
+                                    'variants': VARIANTS, 'results': results},
+                                   indent=1) + '\n',
+                        encoding='utf-8')
+    print(f'wrote {args.out}')
     return 0
 
 

@@ -9,8 +9,10 @@ machine is shared, so CPU time and the minimum, not wall time). ``before`` is th
 module of the git revision ``--before`` (read with ``git show``), ``after`` the working tree;
 both use the working tree's kinematics. ``after_old_settings`` is the working tree with the
 accuracy changes switched off (``OLD_SETTINGS``): the cost work alone, whose largest |Δq|
-against ``before`` shows that it left the estimate unchanged; ``after`` has today's defaults
-(position averaging, corner rule: a different estimate, and a little more work).
+against ``before`` shows that it left the estimate unchanged; ``previous`` has today's
+defaults but the rear-link anchor of the front axle's record (``PREVIOUS_SETTINGS``), i.e.
+the estimator of 2026-12-16; ``after`` has today's defaults (position averaging, corner
+rule, rear-link anchor: a different estimate, and a little more work).
 ``--node`` also times the body_estimator node's three input callbacks per sample
 (publishers stubbed; needs rclpy).
 
@@ -46,7 +48,9 @@ OUT = ROOT / 'bench' / 'results' / 'estimator_cost.json'
 BEFORE_REV = 'e2a5467'
 #: EstimatorSettings that switch the accuracy changes after BEFORE_REV off.
 OLD_SETTINGS = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False,
-                'front_alpha_average': 0}
+                'front_alpha_average': 0, 'rear_anchor': 0.0}
+#: ... and the one that switches off only the rear-link anchor (2026-12-19): "previous".
+PREVIOUS_SETTINGS = {'rear_anchor': 0.0}
 
 
 def record(scenario: str, seed: int = 0) -> list:
@@ -163,8 +167,9 @@ def main(argv=None) -> int:
         return 1
     after = (estimator_module.ConfigurationEstimator, ConfigurationOdometry)
     old_settings = dataclasses.replace(settings, **OLD_SETTINGS)
+    previous = dataclasses.replace(settings, **PREVIOUS_SETTINGS)
     variants = (('before', before, old_settings), ('after_old_settings', after, old_settings),
-                ('after', after, settings))
+                ('previous', after, previous), ('after', after, settings))
     cpu = {name: float('inf') for name, _, _ in variants}
     outputs = {}
     for _ in range(args.repeats):
@@ -173,7 +178,7 @@ def main(argv=None) -> int:
             cpu[name] = min(cpu[name], seconds)
     reference = np.array(outputs['before'])
     diff = {name: float(np.max(np.abs(np.array(outputs[name]) - reference)))
-            for name in ('after_old_settings', 'after')}
+            for name in ('after_old_settings', 'previous', 'after')}
     result = {'machine': f'{platform.machine()} {platform.processor() or platform.node()}',
               'before_rev': args.before, 'updates': updates, 'repeats': args.repeats,
               'us_per_update': {k: round(v / updates * 1e6, 1) for k, v in cpu.items()},
@@ -181,7 +186,8 @@ def main(argv=None) -> int:
     us = result['us_per_update']
     print(f'estimator + singularity check + odometry, CPU µs per update: before '
           f'{us["before"]}, after with the old settings {us["after_old_settings"]} '
-          f'(max |Δq| {diff["after_old_settings"]:.3g}), after {us["after"]} '
+          f'(max |Δq| {diff["after_old_settings"]:.3g}), previous {us["previous"]}, '
+          f'after {us["after"]} '
           f'({updates} updates, best of {args.repeats})')
     if args.node:
         result['node_us_per_sample_after'] = round(node_cost(runs, args.repeats), 1)

@@ -171,8 +171,10 @@ def test_odometry_twist_matches_the_kinematics_on_flat_ground(prototype):
 def test_corner_rule_removes_the_chord_error_at_upward_corners(prototype, kind):
     # Exact scene: at the foot of the ramp / the step face the axle path has a corner, and
     # a chord across it reads an angle in between; the corner rule picks the axle's side.
-    with_rule = _run(prototype, kind)[0]
-    without = _run(prototype, kind, corner_rad=0.0)[0]
+    # (Without the rear-link anchor, as the rule was measured: the anchor moves the rear's
+    # error both ways, test_estimator_accuracy.py.)
+    with_rule = _run(prototype, kind, rear_anchor=0.0)[0]
+    without = _run(prototype, kind, corner_rad=0.0, rear_anchor=0.0)[0]
     sq_with, sq_without = (with_rule ** 2).sum(axis=0), (without ** 2).sum(axis=0)
     # Squared error, measured (step / slope): middle −29 % / −64 %, front −9 % / −25 %;
     # the rear does not use the rule (corner_rear) and moves by +11 % / +9 % through the

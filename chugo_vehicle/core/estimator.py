@@ -8,7 +8,9 @@ two-link geometry (``docs/estimator.md`` has the derivation and the measured err
    ground offset by the wheel radius — because the groups drive in file over the same ground.
    The front axle traces it first: its position ``F = M + L_f·e(θa + θb)`` relative to the
    middle axle ``M`` follows from the measured angles alone, so the estimator records the
-   front axle's path (the *trail*, ``core/trail.py``) as it goes.
+   front axle's path (the *trail*, ``core/trail.py``) as it goes. (``M`` there is blended
+   with the middle axle as the rear link places it from the rear axle's trail point,
+   ``rear_anchor``: the odometric ``M`` runs ahead while the wheels slip.)
 2. ``M`` advances along the trail by the wheel odometry: the slower of the middle-axle
    speeds the two rear-link groups imply (a slipping wheel over-reads, and on a climb all
    groups slip together), or the median over the three groups (``speed_rule``). The
@@ -69,6 +71,7 @@ class EstimatorSettings:
     front_live: bool = True             # the front chord ends at the axle, not the trail's end
     corner_rear: bool = False           # the corner rule for the rear group too
     front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
+    rear_anchor: float = 0.25           # rear link's share in the front axle's anchor (0: off)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -83,6 +86,8 @@ class EstimatorSettings:
         if self.speed_rule not in SPEED_RULES:
             raise ChugoError(f'estimator: speed_rule must be one of {", ".join(SPEED_RULES)}, '
                              f'got {self.speed_rule!r}')
+        if not 0.0 <= self.rear_anchor <= 1.0:
+            raise ChugoError(f'estimator: rear_anchor must be in [0, 1], got {self.rear_anchor}')
         if not math.isfinite(self.input_lag_s) or self.input_lag_s < 0.0:
             raise ChugoError(f'estimator: input_lag_s must be finite and >= 0, '
                              f'got {self.input_lag_s}')
@@ -281,9 +286,20 @@ class ConfigurationEstimator:
         correction = best - sigma
         self._sigma_m = best
         mx, mz = trail.at_xz(best)
-        # 1. Record the front axle's path.
+        # 1. Record the front axle's path: F = anchor + front offset, the anchor being M on
+        # the trail blended with M as the rear link places it from the rear axle's trail
+        # point (while M's odometry runs ahead of it over a corner, the rear axle is still
+        # on the straight trail behind, and θb alone says whether M has risen).
         off_x, off_z = self._front_offset_xz(theta_a, theta_b)
-        front = (mx + off_x, mz + off_z)
+        # The rear axle's trail point (the trail up to M does not change below, so this is
+        # also where α_rear is read).
+        _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
+        ax, az = mx, mz
+        if s.rear_anchor > 0.0:
+            rx, rz = trail.at_xz(float(sigma_rear[0]))
+            k = s.rear_anchor
+            ax, az = mx + k * (rx - rear_x - mx), mz + k * (rz - rear_z - mz)
+        front = (ax + off_x, az + off_z)
         if s.front_average > 1:
             # Average the last positions: on a straight path the mean lies on the path too,
             # so this thins the angle noise the trail records without bending it (corners
@@ -316,7 +332,6 @@ class ConfigurationEstimator:
         alpha_middle = self._corner_tangent(best, forward)
         if alpha_middle is None:
             alpha_middle = trail.tangent(best + lead, half)
-        _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
         alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward and s.corner_rear)
         if alpha_rear is None:
             alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
