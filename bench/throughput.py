@@ -18,8 +18,8 @@ side by side in one run:
 
 Results: ``bench/results/throughput.json``. Run:
 ``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--core-runs 6]
-[--dask-runs 8] [--only-dask]`` (``--only-dask``: re-measure the Dask figures only and keep
-the other keys of the file).
+[--dask-runs 8] [--only-dask | --only-live]`` (``--only-dask`` / ``--only-live``: re-measure
+the Dask figures / the two live-graph figures only and keep the other keys of the file).
 The machine is shared: the load average at start and end is recorded with the figures, and
 the CPU seconds per run (every process of a run), which the load does not change much.
 """
@@ -29,10 +29,14 @@ import os
 from pathlib import Path
 import platform
 import resource
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 from chugo_vehicle.cli.run import CONTROL_STACK_ENV
-from chugo_vehicle.eval.episode import EpisodeSpec, run_episode, run_many
+from chugo_vehicle.eval.episode import episode_entry, EpisodeSpec, run_argv, run_episode, run_many
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / 'bench' / 'results'
@@ -82,6 +86,57 @@ def time_live(n: int) -> dict:
             'outcomes': [r.outcome for r in results], 'cpu_s_per_run': round(cpu / n, 2),
             'runs_per_hour': round(3600.0 * n / wall, 1),
             'rtf_with_startup': round(sum(sims) / wall, 3)}
+
+
+def time_boundary(n: int) -> dict:
+    """Time where the wall of ``n`` recorded episodes on one graph (control stack) goes.
+
+    One ``chugo run --episodes --record --control-stack`` (what the live engine starts);
+    from each episode's summary (``timing_s``): the boundary before it (reset, bag switch,
+    parameters, ``reset_episode``), from the reset to its first sample, the drain after its
+    end.
+    """
+    with tempfile.TemporaryDirectory(prefix='throughput_boundary_') as tmp:
+        episodes, summary = Path(tmp) / 'episodes.json', Path(tmp) / 'summary.json'
+        episodes.write_text(json.dumps([episode_entry(s) for s in specs(n)]))
+        argv = [str(Path(sys.prefix) / 'bin' / 'chugo'), 'run', *run_argv(specs(1)[0]),
+                '--control-stack', '--episodes', str(episodes), '--record',
+                str(Path(tmp) / 'bags'), '--summary-json', str(summary)]
+        start = time.monotonic()
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, timeout=600)
+        wall = time.monotonic() - start
+        runs = json.loads(summary.read_text())
+    timing = [r.get('timing_s', {}) for r in runs]
+
+    def median(key):
+        values = [t[key] for t in timing if key in t]
+        return round(statistics.median(values), 3) if values else None
+
+    sims = [float(r.get('t_s') or 0.0) for r in runs]
+    return {'runs': n, 'wall_s': round(wall, 2), 'sim_s': sims,
+            'per_run_wall_s': [r.get('wall_s') for r in runs], 'timing_s': timing,
+            'median_boundary_s': median('boundary'),
+            'median_first_sample_s': median('first_sample'), 'median_drain_s': median('drain'),
+            'rtf_with_startup': round(sum(sims) / wall, 3)}
+
+
+def live_section(n: int) -> dict:
+    """Return the live-graph keys: ``n`` episodes on one graph, then with the control stack."""
+    live = time_live(n)
+    os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
+    try:
+        live_stack = time_live(n)
+    finally:
+        os.environ.pop(CONTROL_STACK_ENV)
+    boundary = time_boundary(n)
+    return {'runs_per_hour_live_graph': live['runs_per_hour'],
+            'rtf_with_startup_live_graph': live['rtf_with_startup'],
+            'runs_per_hour_live_graph_control_stack': live_stack['runs_per_hour'],
+            'rtf_with_startup_live_graph_control_stack': live_stack['rtf_with_startup'],
+            'cpu_s_per_run_live_graph': live['cpu_s_per_run'],
+            'live_boundary_s': boundary['median_boundary_s'],
+            'detail': {'live_graph': live, 'live_graph_control_stack': live_stack,
+                       'live_boundary': boundary}}
 
 
 def _children_cpu_s() -> float:
@@ -151,10 +206,28 @@ def main() -> int:
     parser.add_argument('--core-runs', type=int, default=6)
     parser.add_argument('--live-runs', type=int, default=4)
     parser.add_argument('--dask-runs', type=int, default=8)
-    parser.add_argument('--only-dask', action='store_true',
-                        help='measure the Dask figures only; keep the rest of the file')
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument('--only-dask', action='store_true',
+                      help='measure the Dask figures only; keep the rest of the file')
+    only.add_argument('--only-live', action='store_true',
+                      help='measure the live-graph figures only; keep the rest of the file')
+    parser.add_argument('--output', type=Path, default=RESULTS / 'throughput.json',
+                        help='the results file (default bench/results/throughput.json)')
     args = parser.parse_args()
-    path = RESULTS / 'throughput.json'
+    path = args.output
+    if args.only_live:
+        out = json.loads(path.read_text()) if path.exists() else {'machine': cpu_model()}
+        load_start = os.getloadavg()[0]
+        live_keys = live_section(args.live_runs)
+        out['detail'] = {**out.get('detail', {}), **live_keys.pop('detail')}
+        out.update(live_keys)
+        out['live_load_average'] = [round(load_start, 2), round(os.getloadavg()[0], 2)]
+        out['live_command'] = ('nice -n 10 .venv/bin/python bench/throughput.py --only-live '
+                               f'--live-runs {args.live_runs}')
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(out, indent=2) + '\n')
+        print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
+        return 0
     if args.only_dask:
         out = json.loads(path.read_text()) if path.exists() else {'machine': cpu_model()}
         out.update(dask_section(args.dask_runs))
@@ -166,12 +239,9 @@ def main() -> int:
         return 0
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
-    live = time_live(args.live_runs)
-    os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
-    try:
-        live_stack = time_live(args.live_runs)
-    finally:
-        os.environ.pop(CONTROL_STACK_ENV)
+    live_keys = live_section(args.live_runs)
+    live = live_keys['detail']['live_graph']
+    live_stack = live_keys['detail']['live_graph_control_stack']
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
     dask = dask_section(args.dask_runs)

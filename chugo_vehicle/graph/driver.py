@@ -29,7 +29,7 @@ class GraphDriver:
     """The run's own rclpy node: cmd_vel publisher, status listener, service client."""
 
     def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0,
-                 stop=None):
+                 stop=None, answers: bool = False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import TwistStamped
@@ -49,13 +49,12 @@ class GraphDriver:
         self.node = rclpy.create_node('chugo_run', context=self.context)
         # the events executor takes the driver's ~300 messages per simulated second at about
         # half the single-threaded executor's CPU (bench/results/loop_profile.md)
-        # the events executor takes the driver's ~300 messages per simulated second at about
-        # half the single-threaded executor's CPU (bench/results/loop_profile.md)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.status = None
         self.values = {}
+        self._clients = {}     # (type, name) -> client: discovered once for the graph's life
         self.node.create_subscription(DiagnosticStatus, 'sim/scenario_status',
                                       self._on_status, qos)
         # TwistStamped, stamped with the sample it was computed from (the reference
@@ -75,6 +74,12 @@ class GraphDriver:
         # so a lockstep run gets the same commands at the same samples whatever the
         # machine's speed (runs repeat and replay sample for sample).
         self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+        # ``answers``: listen to the controller's torques, so that the end of a recorded
+        # episode waits for the answer to its last sample instead of a fixed time
+        self.answers = answers
+        if answers:
+            self.node.create_subscription(JointState, 'wheel_effort_commands',
+                                          self._on_answer, qos)
         self.new_episode(command)
 
     def new_episode(self, command) -> None:
@@ -85,6 +90,8 @@ class GraphDriver:
         self.alpha.reset()
         self._driver = Driver(command, self._heading_gain, CMD_VEL_SIM_PERIOD_NS)
         self._last_odom_ns = None   # stamp of the newest sim/odom sample (None: none yet)
+        self._answered_ns = None    # stamp of the newest wheel_effort_commands (answers)
+        self.first_sample_at = None  # monotonic time the episode's first sim/odom came
         self._cmd_msg.header.stamp = Time()
         self._set_twist()
         self._last_cmd = 0.0
@@ -95,22 +102,25 @@ class GraphDriver:
         twist.angular.z = self._driver.angular[2]
 
     def call(self, srv_type, name: str, request, timeout_s: float = 10.0):
-        """Call a service and return its response (ChugoError if none in time)."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            deadline = time.monotonic() + timeout_s
-            while not client.service_is_ready():
-                if time.monotonic() > deadline:
-                    raise ChugoError(f'service {name} not available')
-                self.spin(0.05)
-            future = client.call_async(request)
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise ChugoError(f'service {name}: no answer within {timeout_s:g} s')
-                self.spin(0.01)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        """Call a service and return its response (ChugoError if none in time).
+
+        The client is kept for the next call of the same service: a live graph calls the
+        same services at every episode boundary, and a new client would wait for discovery.
+        """
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[srv_type, name] = self.node.create_client(srv_type, name)
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                raise ChugoError(f'service {name} not available')
+            self.spin(0.05, until=client.service_is_ready)
+        future = client.call_async(request)
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise ChugoError(f'service {name}: no answer within {timeout_s:g} s')
+            self.spin(0.05, until=future.done)
+        return future.result()
 
     def _on_configuration(self, msg, truth: bool) -> None:
         self.alpha.add((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.name,
@@ -126,11 +136,20 @@ class GraphDriver:
         # for this command before the next sample, so every run applies it at the same one.
         o = msg.pose.pose.orientation
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._last_odom_ns is None:
+            self.first_sample_at = time.monotonic()
         self._last_odom_ns = stamp_ns
         if self._driver.on_odom(stamp_ns, (o.x, o.y, o.z, o.w)) and self._publish_cmd:
             self._cmd_msg.header.stamp = msg.header.stamp
             self._set_twist()
             self._publish()
+
+    def _on_answer(self, msg) -> None:
+        self._answered_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def answered(self, stamp_ns: int) -> bool:
+        """Return whether a torque answer stamped ``stamp_ns`` or later has arrived."""
+        return self._answered_ns is not None and self._answered_ns >= stamp_ns
 
     def _publish(self) -> None:
         self._cmd_pub.publish(self._cmd_msg)
@@ -148,8 +167,8 @@ class GraphDriver:
         """Return how many subscriptions ``topic`` has in the graph."""
         return self.node.count_subscribers(topic)
 
-    def spin(self, seconds: float) -> None:
-        """Process callbacks for ``seconds``; keep cmd_vel alive while no samples arrive.
+    def spin(self, seconds: float, until=None) -> None:
+        """Process callbacks for ``seconds`` (or until ``until()``); keep cmd_vel alive.
 
         Before the first sample cmd_vel goes out at 20 Hz wall time (so the first reference
         already has it); afterwards on the samples that cross a multiple of 50 ms of sim
@@ -164,7 +183,7 @@ class GraphDriver:
             period = CMD_VEL_PERIOD_S if self._last_odom_ns is None else CMD_VEL_STALL_S
             if self._publish_cmd and now - self._last_cmd >= period:
                 self._publish()  # before the first sample: stamp 0 = "now"
-            if now >= end:
+            if now >= end or (until is not None and until()):
                 return
             self.executor.spin_once(timeout_sec=min(0.01, end - now))
 

@@ -1,10 +1,11 @@
 """Episodes on a live graph: what one is, waiting for its end, crossing to the next one.
 
 The boundary between two episodes is explicit (docs/nodes.md, "Episodes on a live graph"):
-the recorder closes its bag, the driver and every control node (``~/reset``) forget the
-episode, the simulator gets the next episode's parameters, a recorder starts on the next
-bag, and ``/vehicle_sim/reset_episode`` starts it. One graph runs episodes that differ in
-scenario, heights, friction, profile and seed; the controller mode fixes the graph.
+the driver and every control node (``~/reset``) forget the episode, the recorder closes its
+bag and goes on into the next one (``~/switch_bag``), the simulator gets the next episode's
+parameters, and ``/vehicle_sim/reset_episode`` starts it. No process starts or stops at a
+boundary, so no endpoint has to be discovered again. One graph runs episodes that differ
+in scenario, heights, friction, profile and seed; the controller mode fixes the graph.
 """
 from __future__ import annotations
 
@@ -16,17 +17,23 @@ import time
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.nodes._main import CONTROL_NODES
 
-#: The streams the live-graph boundary waits for the next recorder on (the control path).
-RECORDED_TOPICS = ('wheel_states', 'analog_inputs', 'passive_joint_states', 'body_tilt',
-                   'body_configuration', 'wheel_references', 'wheel_effort_commands',
-                   'sim/odom', 'sim/body_configuration', 'sim/wheel_ground_truth',
-                   'sim/scenario_status')
+#: The wall time a switch of the recorder's bag may take (it writes the closing bag's summary).
+SWITCH_TIMEOUT_S = 30.0
+#: [s] wall: after the end status, the longest wait for the answer to the last sample, and
+#: the margin after it (it reached the driver; the recorder, another reader, gets it alike)
+LAST_ANSWER_WAIT_S = 1.0
+LAST_ANSWER_MARGIN_S = 0.05
+#: [s] wall: the fixed drain when the answers are not stamped (ros2_control interface)
+DRAIN_S = 0.3
 #: The simulator's value of an override that keeps the scenario's or the profile's own.
 KEEP = -1.0
 
 
 class EpisodeRefused(ChugoError):
-    """The simulator refused an episode (its parameters, or the reset); the graph goes on."""
+    """The graph refused an episode; the graph goes on.
+
+    The simulator refused its parameters or the reset, or the recorder its bag.
+    """
 
 
 @dataclass(frozen=True)
@@ -81,18 +88,21 @@ def wait_until(predicate, driver, supervisor, timeout_s: float, why: str) -> Non
             raise ChugoError(f'{why}: exited {supervisor.exited()}')
         if time.monotonic() > deadline:
             raise ChugoError(why)
-        driver.spin(0.1)
+        driver.spin(0.1, until=predicate)
 
 
 def wait_for_end(driver, supervisor, start: float, timeout_s: float,
                  episode: str | None) -> None:
     """Spin until the scenario status (of ``episode``, if given) reports an end."""
-    while True:
-        driver.spin(0.1)
+    def ended() -> bool:
         current = episode is None or driver.values.get('episode', '0') == episode
-        result, _ = outcome(driver.status)
-        if current and driver.status is not None and result != 'running':
+        return current and driver.status is not None and outcome(driver.status)[0] != 'running'
+
+    while True:
+        driver.spin(0.1, until=ended)
+        if ended():
             return
+        result, _ = outcome(driver.status)
         dead = supervisor.exited()
         if dead:
             if 'vehicle_sim' in dead and driver.status and result != 'running':
@@ -102,41 +112,54 @@ def wait_for_end(driver, supervisor, start: float, timeout_s: float,
             raise ChugoError(f'no scenario end within --timeout {timeout_s:g} s')
 
 
-def next_episode(driver, supervisor, episode: Episode, recorder_argv) -> None:
+def next_episode(driver, episode: Episode, recording: bool) -> None:
     """Cross the boundary to ``episode`` (docs/nodes.md, "Episodes on a live graph").
 
-    The recorder (if ``recorder_argv``) closes its bag once the last answers have drained
-    into it; the driver, then every control node (``~/reset``) forget the episode; the
-    simulator gets the episode's parameters (:class:`EpisodeRefused` if it refuses one);
-    a new recorder starts on ``episode.bag``. The caller then waits for the graph and calls
-    ``/vehicle_sim/reset_episode``.
+    The driver, then every control node (``~/reset``) forget the episode, so no safety
+    command of the old one follows; the recorder (if ``recording``) closes its bag, with
+    every message of the old episode, and goes on into ``episode.bag``; the simulator gets
+    the episode's parameters. :class:`EpisodeRefused` if the recorder or the simulator
+    refuses; the caller then calls ``/vehicle_sim/reset_episode``.
     """
     from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
-    if recorder_argv is not None:
-        # every topic the recorder reads must have it back before the next sample 0
-        before = {t: driver.subscribers(t) for t in RECORDED_TOPICS}
-        supervisor.stop(names=('bag_recorder',))
-        # the graph forgets the old recorder before the new one may count as matched
-        wait_until(lambda: all(driver.subscribers(t) < n for t, n in before.items()), driver,
-                   supervisor, 10.0, 'the stopped bag_recorder stays in the graph')
     driver.new_episode(episode.command)
     for name in CONTROL_NODES:
         response = driver.call(Trigger, f'/{name}/reset', Trigger.Request())
         if not response.success:
             raise ChugoError(f'{name} did not reset: {response.message}')
-    request = SetParameters.Request(parameters=[
-        Parameter(name, value=value).to_parameter_msg()
-        for name, value in episode.sim_parameters().items()])
+    if recording:    # also before a refused episode: the old bag is closed in any case
+        switch_bag(driver, episode.bag)
+    request = SetParameters.Request(parameters=_parameters(episode.sim_parameters()))
     results = driver.call(SetParameters, '/vehicle_sim/set_parameters', request).results
     refused = [r.reason for r in results if not r.successful]
-    if recorder_argv is not None:    # also after a refusal: the graph stays as it was
-        supervisor.start('bag_recorder', recorder_argv + ['-p', f'output:={episode.bag}'])
-        wait_until(lambda: all(driver.subscribers(t) >= n for t, n in before.items()), driver,
-                   supervisor, 30.0, 'the next bag_recorder did not come up')
     if refused:
         raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused[0]}')
+
+
+def _parameters(values: dict) -> list:
+    from rclpy.parameter import Parameter
+    return [Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+
+
+def switch_bag(driver, bag: Path) -> None:
+    """Close the recorder's bag and record into ``bag`` (``/bag_recorder/switch_bag``).
+
+    The service answers once the old bag is complete (summary, ``metadata.yaml``);
+    :class:`EpisodeRefused` with the recorder's reason if ``bag`` cannot be created (the
+    recorder then records nothing until the next switch).
+    """
+    from rcl_interfaces.srv import SetParameters
+    from std_srvs.srv import Trigger
+    request = SetParameters.Request(parameters=_parameters({'output': str(bag)}))
+    results = driver.call(SetParameters, '/bag_recorder/set_parameters', request).results
+    refused = [r.reason for r in results if not r.successful]
+    if refused:
+        raise EpisodeRefused(f'bag_recorder refused output {bag}: {refused[0]}')
+    response = driver.call(Trigger, '/bag_recorder/switch_bag', Trigger.Request(),
+                           timeout_s=SWITCH_TIMEOUT_S)
+    if not response.success:
+        raise EpisodeRefused(f'bag_recorder: {response.message}')
 
 
 def reset_episode(driver) -> None:
@@ -161,9 +184,10 @@ class EpisodeGraph:
         self.supervisor = Supervisor(domain_id, output='inherit' if args.verbose else None)
         self.stop_request = stop
         self.driver = None
-        self.recorder = None     # the recorder's command line while it records
+        self.recording = False   # a recorder runs (and switches bags at the boundaries)
         self.listeners = 2       # body_estimator and traction_controller on wheel_states
         self.started = time.monotonic()
+        self.crossed = None      # (wall s of the last boundary, monotonic time it ended)
 
     def bring_up(self, first, episode: Episode, live: bool) -> bool:
         """Start the nodes for ``first`` (the first episode's namespace); return recording.
@@ -176,7 +200,9 @@ class EpisodeGraph:
         from chugo_vehicle.graph.supervisor import executable
         args = self.args
         self.driver = GraphDriver(self.supervisor.domain_id, episode.command,
-                                  not args.no_cmd_vel, args.heading_gain, self.stop_request)
+                                  not args.no_cmd_vel, args.heading_gain, self.stop_request,
+                                  answers=episode.bag is not None and
+                                  args.interface == 'native')
         if getattr(args, 'control_stack', False):     # the four nodes in one process
             self.supervisor.start('control_stack', stack_argv(args))
         else:
@@ -187,9 +213,9 @@ class EpisodeGraph:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
                       file=sys.stderr)
             else:
-                self.recorder = ['--ros-args', '-p', 'use_sim_time:=true']
-                self.supervisor.start('bag_recorder',
-                                      self.recorder + ['-p', f'output:={episode.bag}'])
+                self.supervisor.start('bag_recorder', ['--ros-args', '-p', 'use_sim_time:=true',
+                                                       '-p', f'output:={episode.bag}'])
+                self.recording = True
                 self.listeners += 1     # nothing the simulator publishes may go unrecorded
         self.wait_for_graph()
         ros2_control = args.interface == 'ros2_control'
@@ -200,10 +226,13 @@ class EpisodeGraph:
             '-p', f'min_subscribers:={1 if ros2_control else n}',
             '-p', f'min_analog_subscribers:={1 if ros2_control else n - 1}',
             '-p', f'min_truth_subscribers:={n - 1}'])
-        return self.recorder is not None
+        return self.recording
 
-    def wait_for_graph(self) -> None:
-        """Wait until every reader of the simulator's first sample is matched."""
+    def wait_for_graph(self, settle_s: float = 0.5) -> None:
+        """Wait until every reader of the simulator's first sample is matched.
+
+        ``settle_s``: spin that long after, so new endpoints are matched both ways.
+        """
         driver, n = self.driver, self.listeners
         # what the simulator publishes: read by the bridge (and the recorder) natively, by
         # the bridge alone in ros2_control mode (which republishes wheel_states)
@@ -216,28 +245,50 @@ class EpisodeGraph:
                    # recorder once it has switched from the contract's Twist to ours
                    and (self.args.no_cmd_vel or driver.cmd_matched() >= n - 1),
                    driver, self.supervisor, 30.0, 'the control nodes did not come up')
-        driver.spin(0.5)
+        driver.spin(settle_s)
 
     def begin(self, episode: Episode) -> None:
         """Cross to ``episode`` and start it (:class:`EpisodeRefused`: the graph goes on)."""
-        next_episode(self.driver, self.supervisor, episode, self.recorder)
-        self.wait_for_graph()
+        start = time.monotonic()
+        next_episode(self.driver, episode, self.recording)
+        self.wait_for_graph(settle_s=0.0)    # the same endpoints: a check, no settling
         reset_episode(self.driver)
+        self.crossed = (time.monotonic() - start, time.monotonic())
 
     def finish(self, episode: Episode, number: str | None, episode_start: float) -> dict:
         """Wait for the end of the current episode (``number``); return its results."""
         driver = self.driver
         wait_for_end(driver, self.supervisor, self.started, self.args.timeout, number)
-        if self.recorder is not None:
-            driver.spin(0.3)   # the last sample's answers reach the bag before it closes
+        ended = time.monotonic()
+        if self.recording:     # the last sample's answers reach the bag before it closes
+            self.drain_answers()
         result, reason = outcome(driver.status)
         out = {'outcome': result, 'reason': reason, 'status': driver.status,
                **{k: driver.values.get(k) for k in
                   ('t_s', 'progress_m', 'missed_cycles', 'missed_cmd_vel',
                    'rejected_commands', 'profile', 'wheel_mu', 'steps')}}
         out['alpha_error'] = driver.alpha_error_summary()
+        # where a live episode's wall time goes: the boundary before it, from the reset to
+        # its first sample, the drain after its end
+        out['timing_s'] = {'drain': round(time.monotonic() - ended, 3)}
+        if self.crossed is not None:
+            out['timing_s']['boundary'] = round(self.crossed[0], 3)
+            if driver.first_sample_at is not None:
+                out['timing_s']['first_sample'] = round(driver.first_sample_at -
+                                                        self.crossed[1], 3)
+            self.crossed = None
         out['wall_s'] = round(time.monotonic() - episode_start, 3)
         return out
+
+    def drain_answers(self) -> None:
+        """Spin until the answer to the episode's last sample is in (or a fixed time)."""
+        driver = self.driver
+        last = driver.values.get('stamp_ns')
+        if not driver.answers or last is None:
+            driver.spin(DRAIN_S)
+            return
+        driver.spin(LAST_ANSWER_WAIT_S, until=lambda: driver.answered(int(last)))
+        driver.spin(LAST_ANSWER_MARGIN_S)
 
     def close(self) -> dict:
         """Stop every process, close the driver; return name → the last lines it wrote."""

@@ -10,13 +10,25 @@ finalize the MCAP summary and ``metadata.yaml``; chunks are flushed at least eve
 ``flush_period_s`` so a SIGKILL loses at most that much. ``/tf`` and ``/tf_static``
 (tf2_msgs/msg/TFMessage) are synthesised from the recorded odometry, joint states and URDF
 (:mod:`chugo_vehicle.bag.tf`) unless the graph publishes its own.
+
+``~/switch_bag`` (std_srvs/Trigger) starts the next bag on a live recorder (the episode
+boundary of a live graph, docs/bags.md "One recorder, many bags"): it takes what the
+middleware holds, closes the current bag completely (summary, ``metadata.yaml``) and opens
+the bag the ``output`` parameter names now (the one parameter that may change at run time),
+before it answers. The next bag starts as a fresh recorder's would: sim time 0 until the
+next ``/clock``, the latest message of every transient-local topic first, its own /tf_static.
+A bag that cannot be created is refused with the reason; nothing is recorded until a switch
+succeeds.
 """
 from __future__ import annotations
 
 import sys
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.time import Time
+from std_srvs.srv import Trigger
 
 from chugo_vehicle.bag.config import recorder_settings, recorder_specs
 from chugo_vehicle.bag.definitions import import_message_class, normalize_type_name
@@ -41,6 +53,7 @@ class BagRecorder(Node):
                                 options=self.config.writer)
         self.failure: ChugoError | None = None
         self._recording = {}
+        self._latched = {}                 # transient-local topic -> its latest message
         self._skipped = set()
         self._tf = TfSynthesizer()         # /tf and /tf_static from the recorded topics
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -53,8 +66,55 @@ class BagRecorder(Node):
         self.create_timer(self.config.discovery_period_s, self.discover, clock=steady)
         self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due,
                           clock=steady)
+        self.add_on_set_parameters_callback(self._check_changes)
+        self.create_service(Trigger, '~/switch_bag', self._on_switch_bag)
         what = 'every topic' if self.config.all_topics else ', '.join(self.wanted)
         self.get_logger().info(f'recording to {self.writer.mcap_path}: {what}')
+
+    def _check_changes(self, changes):
+        """Accept a new ``output`` (used by the next ``~/switch_bag``); refuse the rest."""
+        for p in changes:
+            if p.name == 'output':
+                if not isinstance(p.value, str) or not p.value.strip():
+                    return SetParametersResult(successful=False,
+                                               reason='output must be a non-empty path')
+            elif p.name in self.config_names:
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name} is read at start only')
+        return SetParametersResult(successful=True)
+
+    @property
+    def config_names(self) -> set:
+        """Return the names of the recorder's own parameters."""
+        return {spec.name for spec in recorder_specs()}
+
+    def _on_switch_bag(self, request, response):
+        """Close the current bag completely, then record into ``output`` (``~/switch_bag``)."""
+        try:
+            closed = self.close_bag('switch')
+        except ChugoError as exc:
+            response.success, response.message = False, f'cannot close the bag: {exc}'
+            self.get_logger().error(response.message)
+            return response
+        if self._use_sim_time:      # as a fresh recorder: sim time 0 until the next /clock
+            self.get_clock().set_ros_time_override(Time(clock_type=self.get_clock().clock_type))
+        self._tf = TfSynthesizer()
+        output = str(self.get_parameter('output').value).strip()
+        try:
+            self.writer = BagWriter(output, name=self.config.name or None,
+                                    options=self.config.writer)
+            for topic, latest in list(self._latched.items()):
+                if latest is not None:
+                    self.record(topic, *latest)
+        except ChugoError as exc:
+            response.success = False
+            response.message = f'cannot switch to {output}: {exc}'
+            self.get_logger().error(response.message)
+            return response
+        response.success = True
+        response.message = f'recording to {self.writer.directory}; {closed}'
+        self.get_logger().info(response.message)
+        return response
 
     def subscribe_contract_topics(self):
         """Subscribe now to the wanted topics whose type the contract fixes (publishers or not)."""
@@ -116,11 +176,17 @@ class BagRecorder(Node):
         subscription = self.create_subscription(msg_class, topic, on_message, to_rclpy(qos),
                                                 raw=True)
         self._recording[topic] = (subscription, type_name, qos)
+        if qos.durability == 'transient_local':
+            self._latched.setdefault(topic, None)
+        else:
+            self._latched.pop(topic, None)
         self.get_logger().info(f'subscribed to {topic} [{type_name}, {qos.reliability}, '
                                f'{qos.durability}]')
 
     def record(self, topic: str, type_name: str, data: bytes, info: dict):
         """Write one received message (log time = receive time, publish time = send time)."""
+        if topic in self._latched:
+            self._latched[topic] = (type_name, data, info)
         if self.writer.closed:
             return
         if self._use_sim_time:
@@ -177,19 +243,31 @@ class BagRecorder(Node):
                 drained += 1
         return drained
 
+    def close_bag(self, when: str = 'stop') -> str:
+        """Record what the middleware holds, then close the bag; return what it holds.
+
+        :raises ChugoError: if the bag cannot be finished (``failure`` is set).
+        """
+        if self.writer.closed:
+            return 'no bag open'
+        try:
+            drained = self.drain()
+            self.writer.close()
+        except ChugoError as exc:
+            self.failure = exc
+            raise
+        counts = ', '.join(f'{name}: {t.message_count}'
+                           for name, t in self.writer.topics.items())
+        text = (f'wrote {self.writer.message_count} messages to {self.writer.directory} '
+                f'({counts or "no topics"}; {drained} taken at {when})')
+        print(f'bag_recorder: {text}', file=sys.stderr)
+        return text
+
     def destroy_node(self):
         """Close the bag (summary and metadata.yaml), then destroy the node."""
         try:
-            if not self.writer.closed:
-                drained = self.drain()
-                self.writer.close()
-                counts = ', '.join(f'{name}: {t.message_count}'
-                                   for name, t in self.writer.topics.items())
-                print(f'bag_recorder: wrote {self.writer.message_count} messages to '
-                      f'{self.writer.directory} ({counts or "no topics"}; {drained} taken '
-                      'at stop)', file=sys.stderr)
+            self.close_bag()
         except ChugoError as exc:
-            self.failure = exc
             print(f'error: {exc}', file=sys.stderr)
         finally:
             super().destroy_node()

@@ -58,6 +58,9 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 #: as a missed cycle after the full ``lockstep_timeout_s`` (2 s of wall per episode); it
 #: is still counted as one, with the held (zero) torques, only sooner.
 FIRST_SAMPLE_WAIT_S = 0.05
+#: [s] wall time sample 0 waits once its readers are discovered, so that the reliable
+#: endpoints are matched both ways (not again for the same endpoints at a reset)
+SETTLE_S = 0.3
 LEVELS = {RunState.RUNNING: DiagnosticStatus.OK, RunState.SUCCESS: DiagnosticStatus.OK,
           RunState.TIMEOUT: DiagnosticStatus.WARN, RunState.FAILURE: DiagnosticStatus.ERROR}
 
@@ -126,6 +129,7 @@ class VehicleSimNode(Node):
         self._graph_deadline = time.monotonic() + (
             self.params.graph_wait_s if self.params.mode == 'lockstep' else 0.0)
         self._graph_ready_since = None
+        self._settled_endpoints = None   # the readers and writers the last episode began with
         self._start_timer = self.create_timer(0.02, self._on_start_timer,
                                               clock=self._steady)
         self.create_service(Trigger, '~/reset_episode', self._on_reset_episode)
@@ -173,6 +177,10 @@ class VehicleSimNode(Node):
         self._graph_deadline = time.monotonic() + (
             params.graph_wait_s if params.mode == 'lockstep' else 0.0)
         self._graph_ready_since = None
+        if self._settled_endpoints is not None and \
+                self._endpoints() == self._settled_endpoints:
+            # the very endpoints the last episode started with, matched both ways since
+            self._graph_ready_since = time.monotonic() - SETTLE_S
         self._start_timer.reset()
         response.success = True
         response.message = f'episode {self.episode} started'
@@ -187,13 +195,15 @@ class VehicleSimNode(Node):
                 self._config_pub.get_subscription_count()) >= \
             self.params.min_truth_subscribers and \
             self.count_publishers(self._command_topic) > 0
-        if ready and self._graph_ready_since is None:
+        if not ready:
+            self._graph_ready_since = None
+        elif self._graph_ready_since is None:
             self._graph_ready_since = now
-        # a short grace after discovery so the reliable endpoints are matched both ways
-        settled = ready and now - self._graph_ready_since >= 0.3
+        settled = ready and now - self._graph_ready_since >= SETTLE_S
         if not (settled or now >= self._graph_deadline):
             return
         self._start_timer.cancel()
+        self._settled_endpoints = self._endpoints() if settled else None
         if not settled and self.params.mode == 'lockstep':   # realtime starts at once
             self.get_logger().warn(
                 f'no controller after {self.params.graph_wait_s} s: starting anyway')
@@ -203,6 +213,16 @@ class VehicleSimNode(Node):
                 self.sim.sample().stamp_ns == 0 and \
                 self.params.lockstep_timeout_s > FIRST_SAMPLE_WAIT_S:
             self._first_timer.reset()
+
+    def _endpoints(self) -> frozenset:
+        """Return the GIDs of the readers sample 0 waits for and of the command's writers."""
+        readers = (self._wheel_pub, self._analog_pub, self._odom_pub, self._config_pub)
+        out = {(pub.topic_name, bytes(info.endpoint_gid)) for pub in readers
+               for info in self.get_subscriptions_info_by_topic(pub.topic_name)}
+        command = self.resolve_topic_name(self._command_topic)
+        out.update((command, bytes(info.endpoint_gid))
+                   for info in self.get_publishers_info_by_topic(command))
+        return frozenset(out)
 
     def _on_first_timer(self):
         """Sample 0 unanswered (no stamp-0 answer comes): the missed cycle, without 2 s."""
