@@ -120,21 +120,26 @@ def time_boundary(n: int) -> dict:
             'rtf_with_startup': round(sum(sims) / wall, 3)}
 
 
-def live_section(n: int) -> dict:
-    """Return the live-graph keys: ``n`` episodes on one graph, then with the control stack."""
+def live_section(n: int, boundary_runs: int | None = None) -> dict:
+    """Return the live-graph keys: ``n`` episodes on one graph, then with the control stack.
+
+    Then the wall time per episode of ``boundary_runs`` (default ``n``) recorded episodes
+    with the control stack (:func:`time_boundary`).
+    """
     live = time_live(n)
     os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
     try:
         live_stack = time_live(n)
     finally:
         os.environ.pop(CONTROL_STACK_ENV)
-    boundary = time_boundary(n)
+    boundary = time_boundary(boundary_runs or n)
     return {'runs_per_hour_live_graph': live['runs_per_hour'],
             'rtf_with_startup_live_graph': live['rtf_with_startup'],
             'runs_per_hour_live_graph_control_stack': live_stack['runs_per_hour'],
             'rtf_with_startup_live_graph_control_stack': live_stack['rtf_with_startup'],
             'cpu_s_per_run_live_graph': live['cpu_s_per_run'],
             'live_boundary_s': boundary['median_boundary_s'],
+            'rtf_with_startup_live_graph_control_stack_long': boundary['rtf_with_startup'],
             'detail': {'live_graph': live, 'live_graph_control_stack': live_stack,
                        'live_boundary': boundary}}
 
@@ -206,6 +211,8 @@ def main() -> int:
     parser.add_argument('--core-runs', type=int, default=6)
     parser.add_argument('--live-runs', type=int, default=4)
     parser.add_argument('--dask-runs', type=int, default=8)
+    parser.add_argument('--boundary-runs', type=int,
+                        help='episodes of the boundary timing (default: --live-runs)')
     only = parser.add_mutually_exclusive_group()
     only.add_argument('--only-dask', action='store_true',
                       help='measure the Dask figures only; keep the rest of the file')
@@ -218,12 +225,14 @@ def main() -> int:
     if args.only_live:
         out = json.loads(path.read_text()) if path.exists() else {'machine': cpu_model()}
         load_start = os.getloadavg()[0]
-        live_keys = live_section(args.live_runs)
+        live_keys = live_section(args.live_runs, args.boundary_runs)
         out['detail'] = {**out.get('detail', {}), **live_keys.pop('detail')}
         out.update(live_keys)
         out['live_load_average'] = [round(load_start, 2), round(os.getloadavg()[0], 2)]
+        out['live_machine'] = cpu_model()
         out['live_command'] = ('nice -n 10 .venv/bin/python bench/throughput.py --only-live '
-                               f'--live-runs {args.live_runs}')
+                               f'--live-runs {args.live_runs} --boundary-runs '
+                               f'{args.boundary_runs or args.live_runs}')
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(out, indent=2) + '\n')
         print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
@@ -239,9 +248,8 @@ def main() -> int:
         return 0
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
-    live_keys = live_section(args.live_runs)
+    live_keys = live_section(args.live_runs, args.boundary_runs)
     live = live_keys['detail']['live_graph']
-    live_stack = live_keys['detail']['live_graph_control_stack']
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
     dask = dask_section(args.dask_runs)
@@ -249,10 +257,7 @@ def main() -> int:
         'machine': cpu_model(),
         'episode': 'step 0.09 m, climbing profile, proposed, lockstep, 100 Hz control',
         'runs_per_hour_fresh_graph': graph['runs_per_hour'],
-        'runs_per_hour_live_graph': live['runs_per_hour'],
-        'rtf_with_startup_live_graph': live['rtf_with_startup'],
-        'runs_per_hour_live_graph_control_stack': live_stack['runs_per_hour'],
-        'rtf_with_startup_live_graph_control_stack': live_stack['rtf_with_startup'],
+        **{k: v for k, v in live_keys.items() if k not in ('detail', 'cpu_s_per_run_live_graph')},
         'runs_per_hour_core': core1['runs_per_hour'],
         'rtf_with_startup': graph['rtf_with_startup'],
         'rtf_core': core1['rtf'],
@@ -266,15 +271,16 @@ def main() -> int:
         **{k: v for k, v in dask.items() if k != 'dask_detail'},
         'load_average_start': round(load_start, 2),
         'load_average_end': round(os.getloadavg()[0], 2),
-        'detail': {'graph': graph, 'live_graph': live, 'live_graph_control_stack': live_stack,
+        'detail': {'graph': graph, **live_keys['detail'],
                    'core_jobs_1': core1,
                    'core_jobs_2': core2},
         'dask_detail': dask['dask_detail'],
         'command': 'nice -n 10 .venv/bin/python bench/throughput.py '
                    f'--graph-runs {args.graph_runs} --live-runs {args.live_runs} '
-                   f'--core-runs {args.core_runs} --dask-runs {args.dask_runs}',
+                   f'--core-runs {args.core_runs} --dask-runs {args.dask_runs} '
+                   f'--boundary-runs {args.boundary_runs or args.live_runs}',
     }
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + '\n')
     print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
     return 0
