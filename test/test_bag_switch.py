@@ -195,3 +195,27 @@ def test_a_fresh_part_restarts_sim_time(tmp_path, ros_context, node_process):
 
     assert logged(first) == [5_000_000_000]
     assert logged(second) == [0, 1_000_000_000]
+
+
+def test_the_live_graph_gets_a_refused_bag_as_a_refused_episode(tmp_path, node_process):
+    """graph/episodes.switch_bag: EpisodeRefused with the recorder's reason; the next works."""
+    from conftest import SESSION_DOMAIN_ID
+
+    from chugo_vehicle.graph.driver import GraphDriver
+    from chugo_vehicle.graph.episodes import EpisodeRefused, switch_bag
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    recorder = _recorder(node_process, tmp_path / 'a')
+    driver = GraphDriver(SESSION_DOMAIN_ID, (0.0, 0.0, 0.0), publish_cmd=False)
+    try:
+        with pytest.raises(EpisodeRefused, match='cannot switch to .*cannot create bag'):
+            switch_bag(driver, blocker / 'b')
+        with pytest.raises(EpisodeRefused, match='refused output .*non-empty path'):
+            switch_bag(driver, ' ')
+        switch_bag(driver, tmp_path / 'c')       # the graph goes on with the next bag
+    finally:
+        driver.close()
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    assert open_bag(tmp_path / 'a').closed_cleanly
+    assert open_bag(tmp_path / 'c').closed_cleanly
