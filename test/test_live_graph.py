@@ -19,6 +19,7 @@ import subprocess
 import sys
 
 from conftest import SESSION_DOMAIN_ID
+from node_helpers import first_difference, recorded_streams
 import numpy as np
 import pytest
 
@@ -123,17 +124,6 @@ def _chugo_run(*args: str, tag: str):
                           capture_output=True, text=True, timeout=400)
 
 
-def _streams(bag):
-    from chugo_vehicle.eval.series import read_topics
-    recorded = read_topics(bag)
-    # Only the answers to samples (stamps on the control grid): the controller's safety
-    # zero command after the episode's last sample (its sensor timeout, stamped 1 ns after
-    # the last answer) lands in the bag or not as the recorder's stop races that timeout.
-    return {(topic, field): {s: np.array(list(getattr(m, field)), dtype=float)
-                             for s, m in recorded[topic] if s % 1_000_000 == 0}
-            for topic, field in STREAMS}
-
-
 @pytest.mark.slow
 def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
     """Step 0.07 m seed 1, a refused episode, step (its own 0.09 m) seed 3 = a fresh seed 3."""
@@ -158,15 +148,11 @@ def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
     assert [Path(s['bag']).name for s in summaries[::2]] == ['episode_0', 'episode_2']
     assert live.stdout.count('\n') == 3 and 'Traceback' not in live.stderr
     assert summaries[2]['t_s'] == json.loads((tmp_path / 'fresh.json').read_text())['t_s']
-    first = _streams(tmp_path / 'live' / 'episode_0')
-    second = _streams(tmp_path / 'live' / 'episode_2')
-    again = _streams(tmp_path / 'fresh')
-    for key in second:
-        ours, theirs = second[key], again[key]
-        assert len(theirs) > 500, key
-        assert sorted(ours) == sorted(theirs), key
-        unequal = [s for s in theirs if not np.array_equal(theirs[s], ours[s])]
-        assert not unequal, f'{key} differs first at t = {min(unequal) / 1e9} s'
+    first = recorded_streams(tmp_path / 'live' / 'episode_0', STREAMS)
+    second = recorded_streams(tmp_path / 'live' / 'episode_2', STREAMS)
+    again = recorded_streams(tmp_path / 'fresh', STREAMS)
+    assert all(len(again[key]) > 500 for key in again), {k: len(v) for k, v in again.items()}
+    assert first_difference(second, again) is None, first_difference(second, again)
     # the first episode was a different one (another height and seed): the reset did something
     key = ('wheel_effort_commands', 'effort')
     shared = set(first[key]) & set(second[key])

@@ -444,7 +444,7 @@ def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
     """Run specs on at most ``jobs`` live graphs at a time.
 
     The specs of one controller mode (:func:`_graph_key`) share graphs, the recorded ones
-    apart from the unrecorded ones (a recorder restarts at every episode boundary), each
+    apart from the unrecorded ones (a recorder costs about as much CPU as the control nodes), each
     group split into ``jobs`` batches of about equal size. ``bags_dir``, ``record`` and
     ``measure_all`` in ``kwargs`` plan the runs as :func:`planned_recording` says.
     """

@@ -167,6 +167,12 @@ class GraphDriver:
         """Return how many subscriptions ``topic`` has in the graph."""
         return self.node.count_subscribers(topic)
 
+    def reads(self, node_name: str, topic: str) -> bool:
+        """Return whether node ``node_name`` has a subscription on ``topic`` (relative: /)."""
+        name = topic if topic.startswith('/') else '/' + topic
+        return any(info.node_name == node_name
+                   for info in self.node.get_subscriptions_info_by_topic(name))
+
     def spin(self, seconds: float, until=None) -> None:
         """Process callbacks for ``seconds`` (or until ``until()``); keep cmd_vel alive.
 

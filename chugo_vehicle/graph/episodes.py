@@ -25,6 +25,9 @@ LAST_ANSWER_WAIT_S = 1.0
 LAST_ANSWER_MARGIN_S = 0.05
 #: [s] wall: the fixed drain when the answers are not stamped (ros2_control interface)
 DRAIN_S = 0.3
+#: What the control nodes publish (read by the recorder before the simulator starts).
+CONTROL_OUTPUTS = ('passive_joint_states', 'body_tilt', 'body_configuration',
+                   'wheel_references', 'wheel_effort_commands')
 #: The simulator's value of an override that keeps the scenario's or the profile's own.
 KEEP = -1.0
 
@@ -237,13 +240,17 @@ class EpisodeGraph:
         # what the simulator publishes: read by the bridge (and the recorder) natively, by
         # the bridge alone in ros2_control mode (which republishes wheel_states)
         raw_topic = 'joint_states' if self.args.interface == 'ros2_control' else 'analog_inputs'
+        # the control nodes' outputs exist before sample 0: the recorder must read them all
+        # (it subscribes once it sees a topic's publisher), or their first samples go unrecorded
+        recorded = CONTROL_OUTPUTS if self.recording else ()
         wait_until(lambda: driver.subscribers('wheel_states') >= n
                    and driver.subscribers(raw_topic) >= 1
                    and driver.subscribers('body_configuration') >= 1
                    and driver.subscribers('wheel_references') >= 1
                    # matched TwistStamped readers: the reference generator, and the
                    # recorder once it has switched from the contract's Twist to ours
-                   and (self.args.no_cmd_vel or driver.cmd_matched() >= n - 1),
+                   and (self.args.no_cmd_vel or driver.cmd_matched() >= n - 1)
+                   and all(driver.reads('bag_recorder', t) for t in recorded),
                    driver, self.supervisor, 30.0, 'the control nodes did not come up')
         driver.spin(settle_s)
 
