@@ -27,6 +27,7 @@ vehicle_sim:
         wheel_mu_kinetic: 0.3           #   value switched per contact (stick: static, slide: kinetic)
         ground_mu: 1.0
         body_mu: 0.5                    # chassis boxes against terrain
+        roller_resistance: 0.0          # axial force / load of a wheel rolling on its free rollers; 0 = ideal (docs/vehicle_model.md 2b)
         contact_stiffness_n_per_m: 100000.0   # soft contacts make 3-in-a-row loads determinate
         contact_damping_n_s_per_m: 1100.0     # ~ 2 sqrt(k m), m ~ 3 kg per wheel
         gravity_mps2: 9.81
@@ -49,9 +50,15 @@ vehicle_sim:
           #   fixed top out at 96 mm (its limit jumps from < 60 mm to 125 mm between mu_s 1.05 and
           #   1.2), so this is the fallback: the smallest mu_s at which fixed climbs 0.09 m in half
           #   the runs (38 % of 8 at 1.10, 75 % at 1.15: 50 % interpolated at 1.117).
-          description: smallest friction at which fixed references climb 0.09 m in half the runs (docs/evaluation.md, Calibration)
+          #   The calibration ran with ideal rollers (roller_resistance 0). With the rollers' 0.03
+          #   below, fixed climbs 0.09 m in 0/16 runs at this friction, 9/16 at mu_s 1.2, 16/16 at
+          #   1.3 (bench/results/roller_resistance.json): mu_s is to be calibrated again.
+          description: smallest friction at which fixed references climb 0.09 m in half the runs with ideal rollers (docs/evaluation.md, Calibration; recalibration with roller resistance pending, docs/vehicle_model.md 2b)
           wheel_mu_static: 1.1167
           wheel_mu_kinetic: 0.837525
+          # Rollers on pins: bearing friction + small-roller rolling resistance, 1-9 % of the load
+          #   measured on omni wheels (docs/vehicle_model.md 2b); 0.03 chosen from that, not fitted.
+          roller_resistance: 0.03
         climbing:
           description: friction well above the step-climbing threshold, for functional tests and examples
           wheel_mu_static: 1.2

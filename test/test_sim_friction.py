@@ -4,7 +4,8 @@ Scenes: a locked wheel (a sphere of the x-driving wheels' radius with an inertia
 it slides without turning) on a tilted-gravity floor (an incline without meshes: gravity at
 angle θ to the floor normal is the same mechanics), with the simulator's contact-friction model
 class switching its coefficient every step; and the vehicle itself, wheels locked, dragged at
-constant speed along the floor.
+constant speed along the floor — forward (tread friction) and sideways (the free rollers'
+resistance).
 """
 from __future__ import annotations
 
@@ -168,6 +169,58 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
     vx, force, load = np.array(rows).T
     assert np.all(np.abs(vx - target) < 0.01)
     assert force.mean() == pytest.approx(config.wheel_mu_kinetic * load.mean(), rel=0.05)
+
+
+@pytest.mark.parametrize('resistance', [None, 0.0, 0.06])
+def test_wheels_rolling_sideways_on_their_rollers_resist_with_the_roller_resistance(
+        prototype, resistance):
+    """The vehicle dragged sideways at 0.1 m/s: drag = roller_resistance · N (x wheels) ± 5 %.
+
+    The x-driving wheels are locked (they cannot roll along x) and roll along y on their free
+    rollers; the lateral wheels (2, 6) turn freely along y. ``None``: the calibrated profile's
+    own value (0.03); 0: ideal rollers, no drag beyond 0.3 % of the load.
+    """
+    overrides = {} if resistance is None else {'roller_resistance': resistance}
+    config = load_sim_config(profile='calibrated', **overrides).unperturbed()
+    expected = config.roller_resistance
+    assert resistance is not None or expected == pytest.approx(0.03)
+    with VehicleSimulator(prototype, config, load_scenario('flat'), seed=0) as sim:
+        p, body = sim._client, sim._body            # a test scene reaching into the world
+        x_links = [link for link, w in zip(sim._wheel_joints, sim.vehicle.wheels)
+                   if w.drives_x]
+        p.setJointMotorControlArray(body, x_links, p.VELOCITY_CONTROL,
+                                    targetVelocities=[0.0] * len(x_links),
+                                    forces=[50.0] * len(x_links))
+        target, gain, integral_gain = 0.1, 3000.0, 30000.0      # N per m/s, N per m
+        rows, integral = [], 0.0
+        for k in range(int(2.0 * RATE_HZ)):
+            com = p.getBasePositionAndOrientation(body)[0]
+            vy = p.getBaseVelocity(body)[0][1]
+            integral += (target - vy) / RATE_HZ
+            force = gain * (target - vy) + integral_gain * integral
+            p.applyExternalForce(body, -1, [0.0, force, 0.0], com, p.WORLD_FRAME)
+            sim._physics_step()
+            if k > RATE_HZ:                 # the second second: steady rolling sideways
+                load = sum(c[9] for link in x_links
+                           for c in p.getContactPoints(bodyA=body, linkIndexA=link))
+                rows.append((vy, force, load))
+        # The rollers' resistance does not depend on the tread's stick/slide state.
+        assert not sim.wheel_sliding.any()
+    vy, force, load = np.array(rows).T
+    assert np.all(np.abs(vy - target) < 0.01)
+    if expected == 0.0:
+        assert abs(force.mean()) < 0.003 * load.mean()
+    else:
+        assert force.mean() == pytest.approx(expected * load.mean(), rel=0.05)
+
+
+def test_roller_resistance_is_validated():
+    """A roller resistance is >= 0 and below the kinetic tread friction (one-line errors)."""
+    assert load_sim_config(profile='paper').roller_resistance == 0.0
+    with pytest.raises(ChugoError, match='roller_resistance'):
+        load_sim_config(profile='paper', roller_resistance=-0.01)
+    with pytest.raises(ChugoError, match='roller_resistance.*below the kinetic'):
+        load_sim_config(profile='paper', roller_resistance=0.3)     # = Table I's μk
 
 
 def test_node_friction_parameters_reach_the_simulator():

@@ -137,6 +137,11 @@ class SimConfig:
     wheel's. Each wheel contact uses ``wheel_mu_static`` while it sticks and
     ``wheel_mu_kinetic`` while it slides (:mod:`chugo_vehicle.sim.friction`, switched every
     physics step); ``paper`` is Table I's 0.4 / 0.3.
+
+    Free rollers: an omni wheel's rollers turn on pins, so rolling along the wheel's axle
+    costs a force ``roller_resistance`` × the wheel's normal load (bearing friction and the
+    rollers' rolling resistance; docs/vehicle_model.md §2b). It is a Coulomb coefficient
+    along the axle, independent of the tread's μs/μk; 0 is the ideal free roller.
     """
 
     profile: str = 'paper'
@@ -148,6 +153,7 @@ class SimConfig:
     wheel_mu_kinetic: float = 0.3
     ground_mu: float = 1.0
     body_mu: float = 0.5
+    roller_resistance: float = 0.0   # axial force / normal load of a wheel rolling on its rollers
     contact_stiffness_n_per_m: float = 1.0e5
     contact_damping_n_s_per_m: float = 1.1e3
     gravity_mps2: float = 9.81
@@ -204,7 +210,7 @@ class SimConfig:
 
 _PHYSICS_KEYS = {'physics_rate_hz', 'control_rate_hz', 'solver_iterations', 'wheel_model',
                  'wheel_mu_static', 'wheel_mu_kinetic', 'ground_mu', 'body_mu',
-                 'contact_stiffness_n_per_m',
+                 'roller_resistance', 'contact_stiffness_n_per_m',
                  'contact_damping_n_s_per_m', 'gravity_mps2', 'settle_s'}
 
 
@@ -222,7 +228,8 @@ def _physics(raw: Mapping, where: str, base: SimConfig) -> SimConfig:
         values['link_com_m'] = tuple(pairs)
     for key in _PHYSICS_KEYS - {'wheel_model', 'solver_iterations'}:
         if key in raw:
-            values[key] = _num(raw, key, where, positive=key not in ('settle_s',),
+            values[key] = _num(raw, key, where,
+                               positive=key not in ('settle_s', 'roller_resistance'),
                                nonnegative=True)
     if 'solver_iterations' in raw:
         iters = raw['solver_iterations']
@@ -293,7 +300,21 @@ def sim_config_from_dict(document: Any, profile: str | None = None,
             config = config.with_friction(config.wheel_mu_static, mu_kinetic)
     except ChugoError as exc:
         raise ChugoError(f'{where}: {exc}') from None
-    return check_rates(config)
+    return check_rollers(check_rates(config), where)
+
+
+def check_rollers(config: SimConfig, where: str = 'simulator') -> SimConfig:
+    """Return the config if its roller resistance is below the tread's kinetic friction.
+
+    A roller that resists more than the tread slides would no longer be a free roller; Bullet
+    gets the resistance as the anisotropic factor ``roller_resistance / μ`` along the axle,
+    which must stay below 1.
+    """
+    limit = config.wheel_mu_kinetic * config.ground_mu
+    if not config.roller_resistance < limit:
+        raise _fail(where, 'roller_resistance', f'must be below the kinetic wheel friction '
+                    f'({limit:g}), got {config.roller_resistance:g}')
+    return config
 
 
 def load_sim_config(path: str | Path | None = None, profile: str | None = None,

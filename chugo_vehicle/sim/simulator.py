@@ -22,7 +22,8 @@ drawn once per sample, and an independent one for the start's physical perturbat
 give a bit-identical trajectory; another seed gives other noise and other physics.
 
 Friction: every physics step each wheel contact gets μs while it sticks and μk while it
-slides (:mod:`chugo_vehicle.sim.friction`).
+slides (:mod:`chugo_vehicle.sim.friction`); along the axle the free rollers resist with
+``roller_resistance`` × the load, whichever μ is in force.
 
 Conventions (``docs/interfaces.md``): wheel vectors in the description's order; positive
 wheel torque/velocity pushes along ``sign · drive``; θa = joint 1 (nose-up positive), θb the
@@ -253,7 +254,7 @@ class VehicleSimulator:
         self._wheel_mu = self._wheel_friction.mu
         for link in self._wheel_joints:
             p.changeDynamics(body, link, lateralFriction=self.friction.mu_static,
-                             anisotropicFriction=[1.0, 0.0, 1.0],
+                             anisotropicFriction=self._anisotropy(self.friction.mu_static),
                              rollingFriction=0.0, spinningFriction=0.0,
                              contactStiffness=cfg.contact_stiffness_n_per_m,
                              contactDamping=cfg.contact_damping_n_s_per_m)
@@ -289,8 +290,20 @@ class VehicleSimulator:
         slip, contact = contact_slip_speeds(contacts, self._wheel_index, links, axles)
         mu = self._wheel_friction.update(slip, contact)
         for i in np.flatnonzero(mu != self._wheel_mu):     # only the contacts that switched
-            p.changeDynamics(body, self._wheel_joints[i], lateralFriction=float(mu[i]))
+            p.changeDynamics(body, self._wheel_joints[i], lateralFriction=float(mu[i]),
+                             anisotropicFriction=self._anisotropy(float(mu[i])))
         self._wheel_mu = mu
+
+    def _anisotropy(self, mu: float) -> list:
+        """Return a wheel's anisotropic friction factors for tread coefficient ``mu``.
+
+        Bullet scales the friction along the wheel link's local y (its axle) by the middle
+        factor: ``roller_resistance / (μ · ground_mu)`` makes the force along the axle
+        bounded by ``roller_resistance · N`` whatever the tread's stick/slide state, so the
+        rollers' resistance does not switch with μs/μk (0: ideal free rollers).
+        """
+        axial = self.config.roller_resistance / (mu * self.config.ground_mu)
+        return [1.0, min(axial, 1.0), 1.0]
 
     @property
     def wheel_sliding(self) -> np.ndarray:
