@@ -11,7 +11,7 @@ Part 2 (``cells``): success over seeds (perturbed repeats) on the 0.09 m step at
 ``calibrated`` for every controller mode and roller resistance, with Wilson intervals
 (:func:`chugo_vehicle.eval.stats.wilson_interval`) and per run the sideways motion: the largest
 offset from the start line, the largest sideways speed, how long each lateral wheel carried no
-load, and the outcome.
+load, and the outcome. ``--scenario slope`` (or ``flat``) runs the same cells there.
 
 The roller resistance reaches the simulator as a physics override of the profile
 (``load_sim_config(..., roller_resistance=c)``); nothing else changes between cells. This is
@@ -19,7 +19,9 @@ an analysis of the plant: the value under test is chosen in docs/vehicle_model.m
 literature, not from this table.
 
     nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 16 --jobs 2
-    nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 8 --values 0,0.03 --no-trace
+    nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 8 --values 0,0.03 \
+        --no-trace --scenario slope --split-mode '' --fixed-mu '' \
+        --out bench/results/roller_resistance_slope.json
 
 Output: bench/results/roller_resistance.json (or ``--out``).
 """
@@ -263,10 +265,11 @@ def summarise(group: dict, runs: list) -> dict:
                       't_end_s': r.t_end_s, **r.extra.get('sideways', {})} for r in runs]}
 
 
-def run_cell(group: dict, seeds: int, jobs: int) -> dict:
+def run_cell(group: dict, seeds: int, jobs: int, scenario: str = 'step') -> dict:
     """Run ``seeds`` seeds of one cell (``group``: roller_resistance, controller, wheels, mu)."""
     mu = group.get('mu_static')
-    specs = [EpisodeSpec('step', group['controller'], PROFILE, seed, height_m=HEIGHT_M,
+    height = None if scenario == 'flat' else HEIGHT_M
+    specs = [EpisodeSpec(scenario, group['controller'], PROFILE, seed, height_m=height,
                          mu_static=mu) for seed in range(seeds)]
     runs = run_many(specs, engine='core', jobs=jobs, runner=cell_runner, measure=False,
                     roller_resistance=group['roller_resistance'], wheels=group['wheels'])
@@ -288,8 +291,11 @@ def main(argv=None) -> int:
     parser.add_argument('--modes', default=','.join(MODES))
     parser.add_argument('--chosen', type=float, default=0.03,
                         help='the value of the split and friction cells')
+    parser.add_argument('--scenario', default='step', choices=('step', 'slope', 'flat'),
+                        help='scenario of the cells (the traces are always the step)')
     parser.add_argument('--split-mode', default='fixed',
-                        help='mode of the cells with the resistance on one wheel kind only')
+                        help='mode of the cells with the resistance on one wheel kind only '
+                        '("" = none)')
     parser.add_argument('--fixed-mu', default='1.2,1.3',
                         help='static frictions of fixed at the chosen value ("" = none)')
     parser.add_argument('--jobs', type=int, default=2, help='worker processes (<= 2 here)')
@@ -315,14 +321,15 @@ def main(argv=None) -> int:
     groups = [{'roller_resistance': v, 'controller': m, 'wheels': 'all', 'mu_static': None}
               for v in values for m in modes]
     groups += [{'roller_resistance': args.chosen, 'controller': args.split_mode,
-                'wheels': w, 'mu_static': None} for w in ('x', 'lateral')]
+                'wheels': w, 'mu_static': None} for w in ('x', 'lateral') if args.split_mode]
     groups += [{'roller_resistance': value, 'controller': 'fixed', 'wheels': 'all',
                 'mu_static': float(mu)}
                for mu in args.fixed_mu.split(',') if mu.strip()
                for value in (0.0, args.chosen)]
-    cells = [run_cell(group, args.seeds, args.jobs) for group in groups]
-    out = {'study': 'free-roller resistance on the 0.09 m step (core engine, perturbed '
-                    'repeats)', 'profile': PROFILE, 'height_m': HEIGHT_M,
+    cells = [run_cell(group, args.seeds, args.jobs, args.scenario) for group in groups]
+    out = {'study': f'free-roller resistance, {args.scenario} (core engine, perturbed '
+                    'repeats)', 'scenario': args.scenario,
+           'profile': PROFILE, 'height_m': None if args.scenario == 'flat' else HEIGHT_M,
            'seeds': args.seeds, 'values': values, 'chosen': args.chosen, 'modes': modes,
            'engine': 'core', 'jobs': args.jobs, 'load_average_1min': load,
            'machine': platform.processor() or platform.machine(),
