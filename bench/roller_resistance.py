@@ -18,7 +18,7 @@ The roller resistance reaches the simulator as a physics override of the profile
 an analysis of the plant: the value under test is chosen in docs/vehicle_model.md §2b from the
 literature, not from this table.
 
-    nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 16 --jobs 2
+    nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 16 --jobs 2 --base-mu 1.1167
     nice -n 10 .venv/bin/python bench/roller_resistance.py --seeds 8 --values 0,0.03 \
         --no-trace --scenario slope --split-mode '' --fixed-mu '' \
         --out bench/results/roller_resistance_slope.json
@@ -40,6 +40,7 @@ import numpy as np
 
 from chugo_vehicle.eval.episode import EpisodeSpec, run_argv, run_many
 from chugo_vehicle.eval.stats import wilson_interval
+from chugo_vehicle.sim.config import load_sim_config
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 MODES = ('fixed', 'proposed', 'oracle', 'traction')
@@ -200,13 +201,14 @@ def cell_runner(spec: EpisodeSpec, engine: str, kwargs: dict):
     return result
 
 
-def trace(mode: str, seed: int, roller_resistance: float, every: int = 10) -> dict:
+def trace(mode: str, seed: int, roller_resistance: float, every: int = 10,
+          mu_static: float | None = None) -> dict:
     """Run one instrumented step run; return its outcome and a thinned force trace."""
     from chugo_vehicle.eval.pipeline import run_pipeline
     from chugo_vehicle.core.vehicle import load_vehicle
     from chugo_vehicle.paths import config_path
     record = _instrument(roller_resistance, detail=True)
-    spec = EpisodeSpec('step', mode, PROFILE, seed, height_m=HEIGHT_M)
+    spec = EpisodeSpec('step', mode, PROFILE, seed, height_m=HEIGHT_M, mu_static=mu_static)
     run = run_pipeline(run_argv(spec))
     vehicle = load_vehicle(config_path('vehicle.yaml'))
     ring = vehicle.wheel_radius_m - 0.5 * vehicle.wheel_width_m     # roller ring radius
@@ -298,6 +300,9 @@ def main(argv=None) -> int:
                         '("" = none)')
     parser.add_argument('--fixed-mu', default='1.2,1.3',
                         help='static frictions of fixed at the chosen value ("" = none)')
+    parser.add_argument('--base-mu', type=float, default=None,
+                        help='static friction of the cells and traces without their own '
+                        '(μk at the profile ratio); default: the profile value')
     parser.add_argument('--jobs', type=int, default=2, help='worker processes (<= 2 here)')
     parser.add_argument('--no-trace', action='store_true', help='skip part 1')
     parser.add_argument('--trace', default='proposed:0,fixed:4',
@@ -310,18 +315,21 @@ def main(argv=None) -> int:
     modes = [m.strip() for m in args.modes.split(',') if m.strip()]
     started = time.time()
     load = os.getloadavg()[0]
+    profile = load_sim_config(profile=PROFILE)
     traces = []
     if not args.no_trace:
         for item in args.trace.split(','):
             mode, seed = item.split(':')
-            traces += [trace(mode, int(seed), value) for value in (0.0, args.chosen)]
+            traces += [trace(mode, int(seed), value, mu_static=args.base_mu)
+                       for value in (0.0, args.chosen)]
     print('| roller resistance | on wheels | μs | mode | success | Wilson 95 % | failures | '
           'median max abs y [m] | median max abs yaw [rad] |')
     print('|---|---|---|---|---|---|---|---|---|')
-    groups = [{'roller_resistance': v, 'controller': m, 'wheels': 'all', 'mu_static': None}
+    base = args.base_mu
+    groups = [{'roller_resistance': v, 'controller': m, 'wheels': 'all', 'mu_static': base}
               for v in values for m in modes]
     groups += [{'roller_resistance': args.chosen, 'controller': args.split_mode,
-                'wheels': w, 'mu_static': None} for w in ('x', 'lateral') if args.split_mode]
+                'wheels': w, 'mu_static': base} for w in ('x', 'lateral') if args.split_mode]
     groups += [{'roller_resistance': value, 'controller': 'fixed', 'wheels': 'all',
                 'mu_static': float(mu)}
                for mu in args.fixed_mu.split(',') if mu.strip()
@@ -330,6 +338,7 @@ def main(argv=None) -> int:
     out = {'study': f'free-roller resistance, {args.scenario} (core engine, perturbed '
                     'repeats)', 'scenario': args.scenario,
            'profile': PROFILE, 'height_m': None if args.scenario == 'flat' else HEIGHT_M,
+           'profile_mu': [profile.wheel_mu_static, profile.wheel_mu_kinetic],
            'seeds': args.seeds, 'values': values, 'chosen': args.chosen, 'modes': modes,
            'engine': 'core', 'jobs': args.jobs, 'load_average_1min': load,
            'machine': platform.processor() or platform.machine(),

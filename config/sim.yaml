@@ -45,17 +45,15 @@ vehicle_sim:
           wheel_mu_static: 0.4
           wheel_mu_kinetic: 0.3
         calibrated:
-          # chugo experiment --calibrate --engine core --runs 8 --mu-grid 0.9,1.0,1.05,1.1,1.15,1.2,1.3
-          #   --heights 0.06,...,0.13 (2026-12-16, bench/results/calibration/): no friction makes
-          #   fixed top out at 96 mm (its limit jumps from < 60 mm to 125 mm between mu_s 1.05 and
-          #   1.2), so this is the fallback: the smallest mu_s at which fixed climbs 0.09 m in half
-          #   the runs (38 % of 8 at 1.10, 75 % at 1.15: 50 % interpolated at 1.117).
-          #   The calibration ran with ideal rollers (roller_resistance 0). With the rollers' 0.03
-          #   below, fixed climbs 0.09 m in 0/16 runs at this friction, 9/16 at mu_s 1.2, 16/16 at
-          #   1.3 (bench/results/roller_resistance.json): mu_s is to be calibrated again.
-          description: smallest friction at which fixed references climb 0.09 m in half the runs with ideal rollers (docs/evaluation.md, Calibration; recalibration with roller resistance pending, docs/vehicle_model.md 2b)
-          wheel_mu_static: 1.1167
-          wheel_mu_kinetic: 0.837525
+          # chugo experiment --calibrate --engine core --runs 8 --profile calibrated
+          #   --mu-grid 1.15,1.2,1.25,1.3,1.4 --heights 0.06,...,0.13 (2026-12-19, with the rollers'
+          #   resistance below; bench/results/calibration_rollers/): fixed's limit jumps from 67 mm
+          #   to 123 mm between mu_s 1.15 and 1.2, so again the fallback: the smallest mu_s at
+          #   which fixed climbs 0.09 m in half the runs (0 % at 1.15, 62 % at 1.2: 1.19).
+          #   With ideal rollers the same rule gave 1.1167 (2026-12-16, bench/results/calibration/).
+          description: smallest friction at which fixed references climb 0.09 m in half the runs (docs/evaluation.md, Calibration; rollers resisting, docs/vehicle_model.md 2b)
+          wheel_mu_static: 1.19
+          wheel_mu_kinetic: 0.8925
           # Rollers on pins: bearing friction + small-roller rolling resistance, 1-9 % of the load
           #   measured on omni wheels (docs/vehicle_model.md 2b); 0.03 chosen from that, not fitted.
           roller_resistance: 0.03
