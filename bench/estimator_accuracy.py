@@ -14,7 +14,9 @@ to the estimate's crossing of the jump's midpoint (negative: early). ``before`` 
 estimator without the position averaging and the corner rule (``BEFORE``, EstimatorSettings
 replaced in the core engine's estimator stage — every other change since is bit-identical);
 ``previous`` without the rear-link anchor of the front axle's record (``PREVIOUS``, the
-estimator of 2026-12-16); ``after`` runs the estimator and config/controller.yaml as they are.
+estimator of 2026-12-16); ``anchor`` with it but without the reversal hysteresis
+(``reverse_m`` 0, the estimator of the morning of 2026-12-19); ``after`` runs the estimator
+and config/controller.yaml as they are.
 
 Settings are chosen on other obstacle heights and seeds than the evaluation's (``--heights``,
 ``--seed-start``, e.g. ``--heights 0.06 0.12 --seed-start 10 --seeds 3 --out …``); the
@@ -45,10 +47,12 @@ from chugo_vehicle.paths import config_path
 GROUP_KEYS = ('alpha_rear', 'alpha_middle', 'alpha_front')
 #: EstimatorSettings that reproduce the estimator before this bench's change.
 BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False, 'front_alpha_average': 0,
-          'rear_anchor': 0.0}
+          'rear_anchor': 0.0, 'reverse_m': 0.0}
 #: ... and the estimator of the session after it (2026-12-16), before the rear-link anchor.
-PREVIOUS = {'rear_anchor': 0.0}
-VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'after': {}}
+PREVIOUS = {'rear_anchor': 0.0, 'reverse_m': 0.0}
+#: ... and the one with the anchor (2026-12-19), before the reversal hysteresis.
+ANCHOR = {'reverse_m': 0.0}
+VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'anchor': ANCHOR, 'after': {}}
 #: A jump of the true α: this much between two samples [rad] ...
 JUMP_RAD = math.radians(20.0)
 #: ... and the window around it left out of the "outside jumps" RMS [s].

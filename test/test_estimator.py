@@ -200,3 +200,59 @@ def test_front_averaging_thins_the_trail_noise(prototype):
 def test_bad_corner_and_averaging_settings_raise(prototype, settings):
     with pytest.raises(ChugoError):
         ConfigurationEstimator(prototype, EstimatorSettings(**settings))
+
+
+def _stuck_at_face(prototype, **settings):
+    """α_middle [deg] while the middle axle stands at a 0.09 m step's face, wheels spinning.
+
+    The exact step scene up to the middle axle's foot of the face (the front group is up,
+    the trail holds the face), then 2 s standing there: every group's encoders read
+    0.25 m/s, except 3 samples in every 20 at −0.05 m/s (the wheel bouncing off the face).
+    """
+    r = prototype.wheel_radius_m
+    scene = Scene(axle_path_step(0.09, r), 0.4, 0.195, r)
+    stop = scene.arc[int(np.argmax(scene.path[:, 0] >= 0.5 - r - 1e-9))]
+    est = ConfigurationEstimator(prototype, EstimatorSettings(**settings))
+    t = 0.0
+    for sigma in np.arange(scene.arc[0] + 0.3, stop, 0.0025):
+        theta_a, theta_b, _, _ = scene.pose(sigma)
+        est.update(t, theta_a, theta_b, _omega(prototype, np.full(3, 0.25)))
+        t += 0.01
+    theta_a, theta_b, _, _ = scene.pose(stop)
+    got = []
+    for k in range(200):
+        speed = -0.05 if k % 20 in (5, 6, 7) else 0.25
+        got.append(est.update(t, theta_a, theta_b, _omega(prototype, np.full(3, speed))).q
+                   .as_array()[3])
+        t += 0.01
+    return np.degrees(np.array(got))
+
+
+def test_a_bounce_at_the_face_does_not_turn_the_middle_chord_onto_the_floor(prototype):
+    # True α_middle is 90° (pressed against the face); the references clip at 60°.
+    # Measured: reverse_m 0 (the sign of each update's speed) drops to 2.4° on the bounces,
+    # mean clipped error 8.5°; reverse_m 5 mm stays at 69–73°, clipped error 0.
+    clip = 60.0
+    old = _stuck_at_face(prototype, reverse_m=0.0)
+    new = _stuck_at_face(prototype)
+    assert old.min() < 20.0, old.min()                # the old rule reads the floor
+    assert new.min() > 55.0, new.min()
+    old_err = np.abs(np.minimum(old, clip) - clip).mean()
+    new_err = np.abs(np.minimum(new, clip) - clip).mean()
+    assert new_err < 0.2 * old_err and new_err < 1.0, (new_err, old_err)
+
+
+def test_reversal_hysteresis_still_follows_a_real_reversal(prototype):
+    # Driving backward for good flips the direction after reverse_m of travel.
+    est = ConfigurationEstimator(prototype, EstimatorSettings(reverse_m=0.005))
+    assert est._direction(0.001) is True
+    assert est._direction(-0.003) is True
+    assert est._direction(-0.003) is False            # 6 mm back > 5 mm
+    assert est._direction(0.004) is False
+    assert est._direction(0.002) is True
+
+
+@pytest.mark.parametrize('value', [-0.001, float('nan'), float('inf')])
+def test_bad_reverse_m_raises_the_package_error(prototype, value):
+    with pytest.raises(ChugoError, match='reverse_m'):
+        ConfigurationEstimator(prototype, EstimatorSettings(reverse_m=value))

@@ -72,6 +72,7 @@ class EstimatorSettings:
     corner_rear: bool = False           # the corner rule for the rear group too
     front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
     rear_anchor: float = 0.25           # rear link's share in the front axle's anchor (0: off)
+    reverse_m: float = 0.005            # backward travel that reverses the look-ahead (0: off)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -98,7 +99,7 @@ class EstimatorSettings:
         if int(self.front_alpha_average) != self.front_alpha_average or \
                 self.front_alpha_average < 0:
             raise ChugoError('estimator: front_alpha_average must be an integer >= 0')
-        for name in ('corner_rad', 'corner_margin_m'):
+        for name in ('corner_rad', 'corner_margin_m', 'reverse_m'):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ChugoError(f'estimator: {name} must be finite and >= 0, got {value}')
@@ -161,6 +162,8 @@ class ConfigurationEstimator:
         self._last_front = None
         self._raw = None
         self._fronts = deque(maxlen=int(self.settings.front_average))
+        self._forward = True
+        self._excursion_m = 0.0
 
     # ------------------------------------------------------------------ geometry
     @staticmethod
@@ -327,8 +330,8 @@ class ConfigurationEstimator:
         half = s.tangent_half_chord_m
         # Look ahead in the direction of travel: an axle pressed against a step face moves
         # along the trail ahead of it, not along the floor it is leaving.
-        lead = half * s.lead_fraction * (1.0 if speed >= 0.0 else -1.0)
-        forward = speed >= 0.0
+        forward = self._direction(advance)
+        lead = half * s.lead_fraction * (1.0 if forward else -1.0)
         alpha_middle = self._corner_tangent(best, forward)
         if alpha_middle is None:
             alpha_middle = trail.tangent(best + lead, half)
@@ -358,6 +361,25 @@ class ConfigurationEstimator:
         shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
         self._sigma_m -= shift
         return self._estimate(theta_a, theta_b, speed, correction)
+
+    def _direction(self, advance: float) -> bool:
+        """Return whether the axles travel forward, given this update's odometric advance.
+
+        ``reverse_m`` 0: the sign of this update's speed. Otherwise the direction flips only
+        once the odometry has travelled ``reverse_m`` against it since it last went the
+        current way: a wheel pressed against a step face bounces back for a few samples
+        (the fused speed goes negative by ≈ 1 mm), and read as a reversal that turns the
+        middle group's chord round onto the floor behind it (α ≈ 0 against the face's 90°).
+        """
+        r = self.settings.reverse_m
+        if r <= 0.0:
+            return advance >= 0.0
+        back = -advance if self._forward else advance
+        self._excursion_m = max(0.0, self._excursion_m + back)
+        if self._excursion_m > r:
+            self._forward = not self._forward
+            self._excursion_m = 0.0
+        return self._forward
 
     @staticmethod
     def _front_chords(trail, front, chord: float) -> tuple[float, float, float]:
