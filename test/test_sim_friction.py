@@ -139,6 +139,31 @@ def test_sliding_wheel_decelerates_at_g_mu_k_cos_minus_sin(angle_deg):
         scene.close()
 
 
+def _drag(sim, axis: int, target: float, links) -> list:
+    """Drag the body along world ``axis`` at ``target`` m/s for 2 s (a PI force on its CoM).
+
+    Returns (speed, force, normal load on ``links``) per physics step of the second second,
+    when the dragging is steady.
+    """
+    p, body = sim._client, sim._body                # a test scene reaching into the world
+    gain, integral_gain = 3000.0, 30000.0           # N per m/s, N per m
+    rows, integral = [], 0.0
+    for k in range(int(2.0 * RATE_HZ)):
+        com = p.getBasePositionAndOrientation(body)[0]
+        speed = p.getBaseVelocity(body)[0][axis]
+        integral += (target - speed) / RATE_HZ
+        force = gain * (target - speed) + integral_gain * integral
+        vector = [0.0, 0.0, 0.0]
+        vector[axis] = force
+        p.applyExternalForce(body, -1, vector, com, p.WORLD_FRAME)
+        sim._physics_step()
+        if k > RATE_HZ:
+            load = sum(c[9] for link in links
+                       for c in p.getContactPoints(bodyA=body, linkIndexA=link))
+            rows.append((speed, force, load))
+    return rows
+
+
 def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype):
     """The vehicle, wheels locked, dragged at 0.2 m/s: drag force = μk · N (x wheels) ± 5 %.
 
@@ -151,19 +176,9 @@ def test_locked_wheels_dragged_at_constant_speed_need_mu_k_times_load(prototype)
         p.setJointMotorControlArray(body, sim._wheel_joints, p.VELOCITY_CONTROL,
                                     targetVelocities=[0.0] * 7, forces=[50.0] * 7)
         x_wheels = [w.drives_x for w in sim.vehicle.wheels]
-        target, gain, integral_gain = 0.2, 3000.0, 30000.0      # N per m/s, N per m
-        rows, integral = [], 0.0
-        for k in range(int(2.0 * RATE_HZ)):
-            com = p.getBasePositionAndOrientation(body)[0]
-            vx = p.getBaseVelocity(body)[0][0]
-            integral += (target - vx) / RATE_HZ
-            force = gain * (target - vx) + integral_gain * integral
-            p.applyExternalForce(body, -1, [force, 0.0, 0.0], com, p.WORLD_FRAME)
-            sim._physics_step()
-            if k > RATE_HZ:                 # the second second: steady dragging
-                load = sum(c[9] for link, drives in zip(sim._wheel_joints, x_wheels) if drives
-                           for c in p.getContactPoints(bodyA=body, linkIndexA=link))
-                rows.append((vx, force, load))
+        target = 0.2
+        x_links = [link for link, drives in zip(sim._wheel_joints, x_wheels) if drives]
+        rows = _drag(sim, 0, target, x_links)
         assert sim.wheel_sliding[np.array(x_wheels)].all()
         np.testing.assert_array_equal(sim.wheel_mu[np.array(x_wheels)], config.wheel_mu_kinetic)
     vx, force, load = np.array(rows).T
@@ -191,19 +206,8 @@ def test_wheels_rolling_sideways_on_their_rollers_resist_with_the_roller_resista
         p.setJointMotorControlArray(body, x_links, p.VELOCITY_CONTROL,
                                     targetVelocities=[0.0] * len(x_links),
                                     forces=[50.0] * len(x_links))
-        target, gain, integral_gain = 0.1, 3000.0, 30000.0      # N per m/s, N per m
-        rows, integral = [], 0.0
-        for k in range(int(2.0 * RATE_HZ)):
-            com = p.getBasePositionAndOrientation(body)[0]
-            vy = p.getBaseVelocity(body)[0][1]
-            integral += (target - vy) / RATE_HZ
-            force = gain * (target - vy) + integral_gain * integral
-            p.applyExternalForce(body, -1, [0.0, force, 0.0], com, p.WORLD_FRAME)
-            sim._physics_step()
-            if k > RATE_HZ:                 # the second second: steady rolling sideways
-                load = sum(c[9] for link in x_links
-                           for c in p.getContactPoints(bodyA=body, linkIndexA=link))
-                rows.append((vy, force, load))
+        target = 0.1
+        rows = _drag(sim, 1, target, x_links)
         # The rollers' resistance does not depend on the tread's stick/slide state.
         assert not sim.wheel_sliding.any()
     vy, force, load = np.array(rows).T
