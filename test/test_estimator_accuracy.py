@@ -46,8 +46,9 @@ def test_rear_anchor_lowers_middle_and_front_error_under_slip_and_noise(prototyp
 
 def test_closed_loop_slope_error_stays_low_on_a_tuning_slope():
     # proposed, calibrated profile, slope 0.06 m (not the evaluation's 0.09 m), seeds 10–12.
-    # Measured mean RMS [deg] (r / m / f): 2.15 / 2.79 / 4.18 (without the anchor
-    # 2.09 / 2.88 / 4.24); the bounds leave ≈ 25 % margin.
+    # Measured mean RMS [deg] (r / m / f) at the profile with resisting rollers (μs 1.19):
+    # 2.44 / 3.28 / 4.29 (seeds 13–15: 2.52 / 3.61 / 4.33; single runs up to
+    # 3.07 / 3.86 / 4.61); the bounds leave ≈ 25 % margin over the 3-seed mean.
     rows = []
     for seed in (10, 11, 12):
         result = run_episode(EpisodeSpec('slope', 'proposed', 'calibrated', seed,
@@ -56,7 +57,7 @@ def test_closed_loop_slope_error_stays_low_on_a_tuning_slope():
         error = result.extra['configuration_error']
         rows.append([error[k]['rms_deg'] for k in GROUP_KEYS])
     mean = np.mean(rows, axis=0)
-    assert np.all(mean < [2.7, 3.5, 5.2]), mean
+    assert np.all(mean < [3.1, 4.2, 5.4]), mean
 
 
 @pytest.mark.parametrize('value', [-0.1, 1.5, float('nan')])
