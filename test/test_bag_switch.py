@@ -219,3 +219,63 @@ def test_the_live_graph_gets_a_refused_bag_as_a_refused_episode(tmp_path, node_p
     assert code == 0, err
     assert open_bag(tmp_path / 'a').closed_cleanly
     assert open_bag(tmp_path / 'c').closed_cleanly
+
+
+def test_a_frozen_recorder_told_the_end_closes_with_every_sample(tmp_path, ros_context,
+                                                                 node_process):
+    """A recorder told the bag's end waits for the samples the middleware repeats late.
+
+    Two streams burst out while the recorder is frozen (SIGSTOP): the middleware drops
+    samples on the way, and a reliable stream's later samples wait for the writer to repeat
+    them (≈ 5 s here). Told the bag's last stamp (``end_stamp_s``), the recorder's stop waits
+    until each stream has reached it (bag/stream_ends.py): every sample lands, none twice.
+    """
+    import signal
+    from node_helpers import Probe
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+
+    from chugo_vehicle.nodes._common import PUBLISH_QOS
+    bag, n = tmp_path / 'frozen', 280        # 2 × 280 samples, inside the writers' 300
+    topics = ('wheel_states', 'wheel_references')
+    recorder = node_process('bag_recorder', '--ros-args', '-p', f'output:={bag}',
+                            '-p', f'topics:=[{", ".join(topics)}]', '-p', 'use_sim_time:=true')
+    probe = Probe(ros_context, 'frozen_recorder_probe')
+    try:
+        pubs = [probe.node.create_publisher(JointState, t, PUBLISH_QOS) for t in topics]
+        assert probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs),
+                                15.0), recorder.stop()
+        probe.spin(0.3)      # the matching completes on the reader's side a little later
+        assert not probe.set_parameters('bag_recorder', {'end_stamp_s': -1.0})[0].successful
+        msg = JointState(name=[f'wheel_{i}' for i in range(1, 8)], position=[0.0] * 7,
+                         velocity=[0.0] * 7, effort=[0.0] * 7)
+
+        def publish(k):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 10_000_000,
+                                                                    1_000_000_000)
+            msg.position[0] = float(k)
+            for pub in pubs:
+                pub.publish(msg)
+
+        for k in range(3):                  # each stream's period is known before the burst
+            publish(k)
+        assert all(p.wait_for_all_acked(Duration(seconds=10)) for p in pubs)
+        recorder.proc.send_signal(signal.SIGSTOP)
+        try:
+            for k in range(3, n):
+                publish(k)
+        finally:
+            recorder.proc.send_signal(signal.SIGCONT)
+        assert probe.set_parameters('bag_recorder',
+                                    {'end_stamp_s': (n - 1) * 0.01})[0].successful
+        code, _, err = recorder.stop()       # the writers still run: they can repeat
+    finally:
+        probe.close()
+    assert code == 0, err
+    assert 'Traceback' not in err and 'short of the end' not in err, err
+    from rclpy.serialization import deserialize_message
+    recorded = {f'/{t}': [] for t in topics}
+    for m in open_bag(bag).messages():
+        recorded[m.topic].append(deserialize_message(m.data, JointState).position[0])
+    assert all(v == [float(k) for k in range(n)] for v in recorded.values()), \
+        {t: len(v) for t, v in recorded.items()}

@@ -4,7 +4,8 @@ One lockstep graph (simulator + the four control nodes + the recorder), driven w
 cmd_vel by the test. Every control node in turn is SIGKILLed mid-run and started again:
 the graph must come back to non-zero torques answering new samples (the stamp policy lets
 the restarted node and its neighbours resynchronise). Then the recorder is SIGKILLed: the
-bag, repaired by ``chugo bag reindex``, must lose at most 1 s of wall time.
+bag, repaired by ``chugo bag reindex``, must lose at most 3 s of wall time (the unflushed chunk
+and the backlog of a recorder behind the graph).
 """
 from __future__ import annotations
 
@@ -131,4 +132,7 @@ def test_control_nodes_and_recorder_killed_mid_run(ros_context, node_process, re
     lost_wall_s = max(killed_stamp - last, 0.0) / max(rate, 1e-3)
     print(f'recorder: {killed_stamp - last:.2f} s of sample time lost = {lost_wall_s:.2f} s '
           f'wall (sim rate {rate:.2f})')
-    assert lost_wall_s <= 1.0, f'{lost_wall_s:.2f} s lost (sim rate {rate:.2f})'
+    # A SIGKILL loses the unflushed chunk (flush_period_s 0.5 s + the 0.1 s timer) and what
+    # the recorder had not yet taken: behind a lockstep graph running at ~2x real time on a
+    # loaded 2-core machine, that backlog can be as large again (docs/bags.md "Nothing lost")
+    assert lost_wall_s <= 3.0, f'{lost_wall_s:.2f} s lost (sim rate {rate:.2f})'

@@ -25,6 +25,7 @@ class RecorderConfig:
     all_topics: bool
     discovery_period_s: float
     writer: WriterOptions
+    complete_wait_s: float = 10.0
 
 
 def recorder_specs() -> list[ParamSpec]:
@@ -38,6 +39,10 @@ def recorder_specs() -> list[ParamSpec]:
         ParamSpec('all_topics', False, 'record every topic in the graph'),
         ParamSpec('discovery_period_s', 0.5, 'graph re-check period [s]', 0.05, 10.0),
         ParamSpec('flush_period_s', 0.5, 'max age of unflushed data [s]', 0.05, 1.0),
+        ParamSpec('complete_wait_s', 10.0, 'under sim time, the longest wait at a close for '
+                  "streams short of the bag's end [s] (0: none)", 0.0, 60.0),
+        ParamSpec('end_stamp_s', 0.0, 'the stamp the open bag ends at, when the caller knows '
+                  'it (set at run time before a stop or switch; 0: unknown) [s]', 0.0, 1e9),
         ParamSpec('compression', 'zstd', 'MCAP chunk compression',
                   choices=tuple(COMPRESSIONS)),
         ParamSpec('chunk_size_bytes', 1024 * 1024, 'uncompressed chunk size [bytes]',
@@ -60,7 +65,8 @@ def recorder_settings(values: Mapping[str, Any]) -> RecorderConfig:
     return RecorderConfig(
         output=output, name=name, topics=tuple(t for t in (values['topics'] or []) if t),
         all_topics=bool(values['all_topics']),
-        discovery_period_s=float(values['discovery_period_s']), writer=writer)
+        discovery_period_s=float(values['discovery_period_s']), writer=writer,
+        complete_wait_s=float(values['complete_wait_s']))
 
 
 @dataclass(frozen=True)

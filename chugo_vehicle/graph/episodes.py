@@ -25,6 +25,8 @@ LAST_ANSWER_WAIT_S = 1.0
 LAST_ANSWER_MARGIN_S = 0.05
 #: [s] wall: the fixed drain when the answers are not stamped (ros2_control interface)
 DRAIN_S = 0.3
+#: [s] wall: the recorder's stop, its wait for late streams (``complete_wait_s``) included
+RECORDER_STOP_S = 20.0
 #: What the control nodes publish (read by the recorder before the simulator starts).
 CONTROL_OUTPUTS = ('passive_joint_states', 'body_tilt', 'body_configuration',
                    'wheel_references', 'wheel_effort_commands')
@@ -165,6 +167,20 @@ def switch_bag(driver, bag: Path) -> None:
         raise EpisodeRefused(f'bag_recorder: {response.message}')
 
 
+def mark_bag_end(driver, stamp_ns: int) -> None:
+    """Tell the recorder the open bag's last sample (``end_stamp_s``).
+
+    Its next close (switch or stop) then waits for every stream to reach that sample
+    (bag/stream_ends.py), even one whose tail the middleware has yet to repeat.
+    """
+    from rcl_interfaces.srv import SetParameters
+    request = SetParameters.Request(parameters=_parameters({'end_stamp_s': stamp_ns * 1e-9}))
+    results = driver.call(SetParameters, '/bag_recorder/set_parameters', request).results
+    refused = [r.reason for r in results if not r.successful]
+    if refused:
+        raise ChugoError(f'bag_recorder refused end_stamp_s: {refused[0]}')
+
+
 def reset_episode(driver) -> None:
     """Start the episode whose parameters are set (``/vehicle_sim/reset_episode``)."""
     from std_srvs.srv import Trigger
@@ -225,7 +241,9 @@ class EpisodeGraph:
         n = self.listeners
         # analog_inputs: the sensor bridge and the recorder, so that no run starts before
         # both are matched; sim/odom and ground truth: this run's driver
-        self.supervisor.start('vehicle_sim', sim_argv(first, live) + [
+        # a recorded graph keeps the simulator up after the end (stopped after the recorder),
+        # so its writers can still repeat samples the recorder lacks
+        self.supervisor.start('vehicle_sim', sim_argv(first, live or self.recording) + [
             '-p', f'min_subscribers:={1 if ros2_control else n}',
             '-p', f'min_analog_subscribers:={1 if ros2_control else n - 1}',
             '-p', f'min_truth_subscribers:={n - 1}'])
@@ -296,10 +314,14 @@ class EpisodeGraph:
             return
         driver.spin(LAST_ANSWER_WAIT_S, until=lambda: driver.answered(int(last)))
         driver.spin(LAST_ANSWER_MARGIN_S)
+        mark_bag_end(driver, int(last))
 
     def close(self) -> dict:
         """Stop every process, close the driver; return name → the last lines it wrote."""
-        tails = {n: tail for n, (_, tail) in self.supervisor.stop().items()}
+        # the recorder first: before it closes its bag it waits for streams still on their
+        # way (bag/stream_ends.py), which only writers that still run can complete
+        first = self.supervisor.stop(timeout_s=RECORDER_STOP_S, names=('bag_recorder',))
+        tails = {n: tail for n, (_, tail) in {**first, **self.supervisor.stop()}.items()}
         if self.driver is not None:
             self.driver.close()
         return tails

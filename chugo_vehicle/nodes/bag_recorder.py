@@ -7,22 +7,28 @@ caught; when publishers offer another type or an incompatible QoS the subscripti
 re-created to match every offering publisher (as rosbag2 does). The offered profiles are
 written to the bag. SIGINT/SIGTERM
 finalize the MCAP summary and ``metadata.yaml``; chunks are flushed at least every
-``flush_period_s`` so a SIGKILL loses at most that much. ``/tf`` and ``/tf_static``
+``flush_period_s`` so a SIGKILL loses at most that much (of what the recorder has taken).
+Under sim time a bag is closed (stop or switch) only once no stamped stream stops short of
+the bag's end (:mod:`chugo_vehicle.bag.stream_ends`: a reliable stream whose lost sample the
+writer has yet to repeat), or after ``complete_wait_s``, with a warning naming the streams.
+``/tf`` and ``/tf_static``
 (tf2_msgs/msg/TFMessage) are synthesised from the recorded odometry, joint states and URDF
 (:mod:`chugo_vehicle.bag.tf`) unless the graph publishes its own.
 
 ``~/switch_bag`` (std_srvs/Trigger) starts the next bag on a live recorder (the episode
 boundary of a live graph, docs/bags.md "One recorder, many bags"): it takes what the
 middleware holds, closes the current bag completely (summary, ``metadata.yaml``) and opens
-the bag the ``output`` parameter names now (the one parameter that may change at run time),
-before it answers. The next bag starts as a fresh recorder's would: sim time 0 until the
+the bag the ``output`` parameter names now, before it answers (``output`` and ``end_stamp_s``
+are the parameters that may change at run time). The next bag starts as a fresh recorder's would: sim time 0 until the
 next ``/clock``, the latest message of every transient-local topic first, its own /tf_static.
 A bag that cannot be created is refused with the reason; nothing is recorded until a switch
 succeeds.
 """
 from __future__ import annotations
 
+import math
 import sys
+import time
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -30,10 +36,12 @@ from rclpy.node import Node
 from rclpy.time import Time
 from std_srvs.srv import Trigger
 
+from chugo_vehicle.bag.cdr import header_stamp_ns
 from chugo_vehicle.bag.config import recorder_settings, recorder_specs
 from chugo_vehicle.bag.definitions import import_message_class, normalize_type_name
 from chugo_vehicle.bag.qos import compatible, QosProfile, subscription_profile
 from chugo_vehicle.bag.ros_adapter import from_rclpy, to_rclpy
+from chugo_vehicle.bag.stream_ends import StreamEnds
 from chugo_vehicle.bag.tf import tf_definition, TF_TYPE, TfSynthesizer
 from chugo_vehicle.bag.topics import contract_qos, contract_type, select_topics
 from chugo_vehicle.bag.writer import BagWriter
@@ -56,6 +64,10 @@ class BagRecorder(Node):
         self._latched = {}                 # transient-local topic -> its latest message
         self._skipped = set()
         self._tf = TfSynthesizer()         # /tf and /tf_static from the recorded topics
+        self._stamped = set()              # topics whose type begins with a std_msgs/Header
+        self._ends = StreamEnds()          # their last stamps in the open bag
+        self._middleware_gone = False      # a take failed: nothing more will arrive
+        self._known_end_ns = None          # end_stamp_s of the open bag, if set [ns]
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self.subscribe_contract_topics()
         # Discovery and flushing run on wall-clock timers, so they run before the first
@@ -72,15 +84,26 @@ class BagRecorder(Node):
         self.get_logger().info(f'recording to {self.writer.mcap_path}: {what}')
 
     def _check_changes(self, changes):
-        """Accept a new ``output`` (used by the next ``~/switch_bag``); refuse the rest."""
+        """Accept a new ``output`` (used by the next ``~/switch_bag``) and ``end_stamp_s``.
+
+        Refuse the rest.
+        """
         for p in changes:
             if p.name == 'output':
                 if not isinstance(p.value, str) or not p.value.strip():
                     return SetParametersResult(successful=False,
                                                reason='output must be a non-empty path')
+            elif p.name == 'end_stamp_s':
+                value = p.value
+                if not isinstance(value, float) or not math.isfinite(value) or value < 0.0:
+                    return SetParametersResult(successful=False,
+                                               reason='end_stamp_s must be a finite stamp >= 0')
             elif p.name in self.config_names:
                 return SetParametersResult(successful=False,
                                            reason=f'{p.name} is read at start only')
+        for p in changes:
+            if p.name == 'end_stamp_s':
+                self._known_end_ns = round(p.value * 1e9)
         return SetParametersResult(successful=True)
 
     @property
@@ -99,6 +122,7 @@ class BagRecorder(Node):
         if self._use_sim_time:      # as a fresh recorder: sim time 0 until the next /clock
             self.get_clock().set_ros_time_override(Time(clock_type=self.get_clock().clock_type))
         self._tf = TfSynthesizer()
+        self._ends = StreamEnds()
         output = str(self.get_parameter('output').value).strip()
         try:
             self.writer = BagWriter(output, name=self.config.name or None,
@@ -176,6 +200,11 @@ class BagRecorder(Node):
         subscription = self.create_subscription(msg_class, topic, on_message, to_rclpy(qos),
                                                 raw=True)
         self._recording[topic] = (subscription, type_name, qos)
+        fields = list(msg_class.get_fields_and_field_types().values())
+        if fields and fields[0] == 'std_msgs/Header':
+            self._stamped.add(topic)
+        else:
+            self._stamped.discard(topic)
         if qos.durability == 'transient_local':
             self._latched.setdefault(topic, None)
         else:
@@ -200,6 +229,8 @@ class BagRecorder(Node):
                            for p in self.get_publishers_info_by_topic(topic)]
                 self.writer.add_topic(topic, type_name, offered)
             self.writer.write(topic, data, log_time, publish_time)
+            if topic in self._stamped and len(data) >= 12:
+                self._ends.observe(topic, header_stamp_ns(data))
             self._write_tf(topic, type_name, data, log_time, publish_time)
         except ChugoError as exc:
             self.failure = exc
@@ -236,12 +267,40 @@ class BagRecorder(Node):
                     with subscription.handle:
                         taken = subscription.handle.take_message(subscription.msg_type, True)
                 except Exception:  # an invalid handle after shutdown: nothing more to take
+                    self._middleware_gone = True
                     break
                 if taken is None:
                     break
                 self.record(topic, normalize_type_name(type_name), taken[0], taken[1])
                 drained += 1
         return drained
+
+    def await_stream_ends(self) -> int:
+        """Under sim time, take messages until no stamped stream is short of the bag's end.
+
+        Waits at most ``complete_wait_s`` (a stream whose publisher is gone never completes)
+        and warns with the streams still short; returns how many messages it took.
+        """
+        wait_s = self.config.complete_wait_s
+        if not self._use_sim_time or wait_s <= 0.0:
+            return 0
+        deadline = time.monotonic() + wait_s
+        taken = 0
+        known, self._known_end_ns = self._known_end_ns, None    # this bag's end only
+        short = self._ends.short(known)
+        while short and not self._middleware_gone and time.monotonic() < deadline:
+            time.sleep(0.005)
+            taken += self.drain()
+            short = self._ends.short(known)
+        if short:
+            end = self._ends.end_ns(known) * 1e-9
+            streams = ', '.join(f'{t} at {s * 1e-9:.3f} s' for t, s in sorted(short.items()))
+            print(f'bag_recorder: warning: closing with streams short of the end '
+                  f'({end:.3f} s): {streams}', file=sys.stderr)
+        elif taken:
+            print(f'bag_recorder: {taken} late messages completed the streams',
+                  file=sys.stderr)
+        return taken
 
     def close_bag(self, when: str = 'stop') -> str:
         """Record what the middleware holds, then close the bag; return what it holds.
@@ -252,6 +311,7 @@ class BagRecorder(Node):
             return 'no bag open'
         try:
             drained = self.drain()
+            drained += self.await_stream_ends()
             self.writer.close()
         except ChugoError as exc:
             self.failure = exc
