@@ -18,9 +18,10 @@ writer has yet to repeat), or after ``complete_wait_s``, with a warning naming t
 ``~/switch_bag`` (std_srvs/Trigger) starts the next bag on a live recorder (the episode
 boundary of a live graph, docs/bags.md "One recorder, many bags"): it takes what the
 middleware holds, closes the current bag completely (summary, ``metadata.yaml``) and opens
-the bag the ``output`` parameter names now, before it answers (``output`` and ``end_stamp_s``
-are the parameters that may change at run time). The next bag starts as a fresh recorder's would: sim time 0 until the
-next ``/clock``, the latest message of every transient-local topic first, its own /tf_static.
+the bag the ``output`` parameter names now, before it answers (``output`` and
+``end_stamp_s`` are the parameters that may change at run time). The next bag starts as a
+fresh recorder's would: sim time 0 until the next ``/clock``, the latest message of every
+transient-local topic first, its own /tf_static.
 A bag that cannot be created is refused with the reason; nothing is recorded until a switch
 succeeds.
 """
