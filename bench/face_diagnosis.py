@@ -161,6 +161,8 @@ PLANTS = {
     'eval': [('calibrated', None, range(0, 8))],
     'tuning': [('climbing', 0.07, range(10, 13)), ('climbing', 0.08, range(10, 13)),
                ('calibrated', 0.06, range(10, 13))],
+    # The evaluation's plant with other seeds: does the diagnosis hold beyond seeds 0-7?
+    'seeds10': [('calibrated', None, range(10, 18))],
 }
 
 
