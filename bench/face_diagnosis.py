@@ -50,7 +50,8 @@ from chugo_vehicle.eval.stages import ReferenceStage
 THETA_A, THETA_B, A_REAR, A_MIDDLE, A_FRONT = range(5)
 ALPHAS = (A_REAR, A_MIDDLE, A_FRONT)
 OUT = Path(__file__).resolve().parent / 'results' / 'face_diagnosis.json'
-#: The reference generator's α limit (controller.yaml alpha_max_rad); a face reads above it.
+#: The reference generator's former α limit (alpha_max_rad 60° until 2026-12-19, now none);
+#: a face reads above it.
 FACE_RAD = math.radians(60.0)
 
 
@@ -66,7 +67,8 @@ class Variant:
     extrapolated that far ahead from its change over the last ``estimate_lead_s`` (only the
     indices in ``lead``).
     ``snap_deg``: an estimated |α| at least this steep is read as a vertical face (90°);
-    ``alpha_max_deg``: the α limit of the clipped references (None: controller.yaml's).
+    ``alpha_max_deg``: the α limit of the clipped references (default 60°, the limit this
+    diagnosis was made with; controller.yaml's default is none since, docs/kinematics.md 6b).
     ``mode``: the controller the episode runs (the hybrid stage replaces proposed's only).
     """
 
@@ -79,7 +81,7 @@ class Variant:
     truth_delay_s: float = 0.0
     estimate_delay_s: float = 0.0
     estimate_lead_s: float = 0.0
-    alpha_max_deg: float | None = None
+    alpha_max_deg: float | None = 60.0
     snap_deg: float | None = None
     lead: tuple = (0, 1, 2, 3, 4)
 
@@ -95,7 +97,7 @@ class Variant:
 ALL = (THETA_A, THETA_B, A_REAR, A_MIDDLE, A_FRONT)
 VARIANTS = [
     Variant('fixed', 'flat K (the baseline)', mode='fixed'),
-    Variant('proposed', 'estimate, α clipped at 60° (as shipped)'),
+    Variant('proposed', 'estimate, α clipped at 60° (shipped until 2026-12-19; now est_noclip)'),
     Variant('oracle', 'truth, unclipped (as shipped)', mode='oracle'),
     Variant('traction', 'estimate, load-aware allocation (as shipped)', mode='traction'),
     Variant('truth_clip', 'truth, α clipped at 60°', true=ALL),
@@ -163,6 +165,11 @@ PLANTS = {
                ('calibrated', 0.06, range(10, 13))],
     # The evaluation's plant with other seeds: does the diagnosis hold beyond seeds 0-7?
     'seeds10': [('calibrated', None, range(10, 18))],
+    # Wider tuning plants (other profile or other heights, seeds outside 0-7): the
+    # α-limit decision of docs/kinematics.md 6b
+    'tuning_wide': [('climbing', 0.07, range(10, 18)), ('climbing', 0.08, range(10, 18)),
+                    ('climbing', 0.09, range(10, 18)), ('calibrated', 0.06, range(10, 18)),
+                    ('calibrated', 0.07, range(10, 18))],
 }
 
 

@@ -40,8 +40,8 @@ reference_generator:
     max_linear_accel_mps2: 0.0
     max_angular_accel_radps2: 0.0
     min_cos: 0.2                     # K(q) ratio clamp (kinematics core default)
-    alpha_max_rad: 1.0471975511965976  # proposed/traction: |alpha| clipped to 60 deg for the
-                                     # references (docs/kinematics.md, faces); pi/2 = off
+    alpha_max_rad: 1.5707963267948966  # proposed/traction: |alpha| limit of the references;
+                                     # pi/2 = none, the paper's K(q) (docs/kinematics.md 6b)
 
 traction_controller:
   ros__parameters:

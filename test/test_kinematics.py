@@ -295,23 +295,26 @@ def test_all_descriptions_left_inverse_at_flat(kin):
 
 
 def test_face_limit_keeps_the_rear_pushing():
-    """Middle axle at a face (α 90°): oracle's K(q) stops the rear group, proposed's does not.
+    """Middle axle at a face (α 90°): the paper's K(q) stops the rear group, an α limit not.
 
-    The proposed and traction references clip α to ±alpha_max (docs/kinematics.md, faces);
-    with alpha_max = π/2 they are the paper's K(q) unchanged; the odometry K is never clipped.
+    By default (alpha_max = π/2) the proposed and traction references are the paper's K(q)
+    unchanged, as oracle's; with a limit (60° here) they clip α to ±alpha_max first
+    (docs/kinematics.md 6b); the odometry K is never clipped.
     """
     face = BodyConfiguration(0.0, 0.0, 0.0, math.pi / 2, 0.0)
     twist = [0.25, 0.0, 0.0]
+    limited = Kinematics(PROTO.vehicle, alpha_max_rad=math.pi / 3)
     oracle, _ = PROTO.wheel_references(twist, face, ReferenceModel.ORACLE)
-    proposed, _ = PROTO.wheel_references(twist, face, ReferenceModel.PROPOSED)
-    traction, _ = PROTO.wheel_references(twist, face, ReferenceModel.TRACTION)
+    proposed, _ = limited.wheel_references(twist, face, ReferenceModel.PROPOSED)
+    traction, _ = limited.wheel_references(twist, face, ReferenceModel.TRACTION)
     flat, _ = PROTO.wheel_references(twist, FLAT, ReferenceModel.FIXED)
     assert abs(oracle[0]) < 0.05 * abs(flat[0])
     assert abs(proposed[0]) > 0.4 * abs(flat[0])
     np.testing.assert_array_equal(proposed, traction)
-    unclipped = Kinematics(PROTO.vehicle, alpha_max_rad=math.pi / 2)
-    np.testing.assert_array_equal(unclipped.wheel_references(twist, face)[0], oracle)
-    np.testing.assert_array_equal(PROTO.inverse_for(face, ReferenceModel.PROPOSED).matrix,
-                                  PROTO.inverse(face).matrix)
+    assert PROTO.alpha_max_rad == math.pi / 2
+    for model in (ReferenceModel.PROPOSED, ReferenceModel.TRACTION):
+        np.testing.assert_array_equal(PROTO.wheel_references(twist, face, model)[0], oracle)
+    np.testing.assert_array_equal(limited.inverse_for(face, ReferenceModel.PROPOSED).matrix,
+                                  limited.inverse(face).matrix)
     with pytest.raises(ChugoError, match='alpha_max_rad'):
         Kinematics(PROTO.vehicle, alpha_max_rad=2.0)

@@ -113,7 +113,7 @@ def test_fixed_model_ignores_the_configuration(ros_context, node_process, protot
         assert _reference_for(probe, 8.01, [0.0] * 5, timeout=0.5) is None
         assert _reference_for(probe, 8.02, [0.0] * 5, topic='sim/body_configuration') \
             is not None
-        # traction: the proposed references (α clipped at alpha_max) from body_configuration.
+        # traction: the proposed references (α limited to alpha_max) from body_configuration.
         assert probe.set_parameters('reference_generator', {'model': 'traction'})[0] \
             .successful
         face = [0.0, 0.0, 0.0, math.pi / 2, 0.0]

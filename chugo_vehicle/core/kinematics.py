@@ -29,10 +29,10 @@ from chugo_vehicle.core.vehicle import GROUPS, VehicleDescription
 
 #: Default smallest |cos| allowed in a group-ratio denominator (ratio bound 1/0.2 = 5).
 DEFAULT_MIN_COS = 0.2
-#: Default limit on |α| used for the proposed/traction references [rad] (60°); π/2 = off.
-#: At a face (α → 90°) the rigid-chain ratios stop the groups behind it exactly when the
-#: face's friction needs them to push (docs/kinematics.md, "Faces and edges").
-DEFAULT_ALPHA_MAX_RAD = math.pi / 3
+#: Default limit on |α| used for the proposed/traction references [rad]: π/2, i.e. none,
+#: the paper's K(q). A lower limit keeps the groups behind a face turning (the rigid-chain
+#: ratios stop them there); at the current plant it does not help (docs/kinematics.md 6b).
+DEFAULT_ALPHA_MAX_RAD = math.pi / 2
 
 
 class ReferenceModel(enum.Enum):
