@@ -82,6 +82,61 @@ def test_frames_from_urdf_joints_and_odometry():
     assert syn.on_message('/cmd_vel', 'geometry_msgs/msg/Twist', b'') == []
 
 
+def _odometry(store, frame_id, child, x, w):
+    t = store.types
+    vector = t['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
+    pose = t['geometry_msgs/msg/Pose'](
+        position=t['geometry_msgs/msg/Point'](x=x, y=-2.5, z=0.125),
+        orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.1, z=0.2, w=w))
+    return t['nav_msgs/msg/Odometry'](
+        header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](
+            sec=7, nanosec=123), frame_id=frame_id), child_frame_id=child,
+        pose=t['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
+        twist=t['geometry_msgs/msg/TwistWithCovariance'](
+            twist=t['geometry_msgs/msg/Twist'](linear=vector, angular=vector),
+            covariance=np.zeros(36)))
+
+
+@pytest.mark.parametrize('frame_id, child', [('', ''), ('w', 'b'), ('world_ü', 'base_link')])
+def test_tf_bytes_are_what_rosbags_writes_for_either_encoding(frame_id, child):
+    """The struct fast path writes rosbags' bytes; big-endian input gives the same output.
+
+    Frame names of every length mod 4 move the alignment padding around.
+    """
+    store = _store()
+    syn = {endian: TfSynthesizer() for endian in ('little', 'big')}
+    urdf = _cdr('std_msgs/msg/String', data=URDF)
+    joints = store.types['sensor_msgs/msg/JointState'](
+        header=store.types['std_msgs/msg/Header'](
+            stamp=store.types['builtin_interfaces/msg/Time'](sec=1, nanosec=2),
+            frame_id=frame_id), name=['wheel_1', 'x', 'joint_1'],
+        position=np.array([1.25, 0.5, float('nan')]), velocity=np.array([]),
+        effort=np.array([]))
+    odom = _odometry(store, frame_id, child, 1.5, 0.9)
+    out = {}
+    for endian, synthesizer in syn.items():
+        little = endian == 'little'
+        messages = [('/robot_description', 'std_msgs/msg/String', urdf),
+                    ('/wheel_states', 'sensor_msgs/msg/JointState', bytes(store.serialize_cdr(
+                        joints, 'sensor_msgs/msg/JointState', little_endian=little))),
+                    ('/sim/odom', 'nav_msgs/msg/Odometry', bytes(store.serialize_cdr(
+                        odom, 'nav_msgs/msg/Odometry', little_endian=little))),
+                    ('/odom', 'nav_msgs/msg/Odometry', bytes(store.serialize_cdr(
+                        odom, 'nav_msgs/msg/Odometry', little_endian=little)))]
+        out[endian] = [pair for m in messages for pair in synthesizer.on_message(*m)]
+    assert out['little'] == out['big']
+    topics = [topic for topic, _ in out['little']]
+    assert topics == ['/tf_static', '/tf', '/tf_static', '/tf', '/tf']
+    for _, data in out['little']:
+        assert bytes(store.serialize_cdr(_decode(data), TF_TYPE)) == data
+    wheel, = _decode(out['little'][1][1]).transforms      # the NaN angle and 'x' give none
+    assert wheel.child_frame_id == 'wheel_1_link' and wheel.header.stamp.nanosec == 2
+    truth = _decode(out['little'][3][1]).transforms[0]
+    assert (truth.header.frame_id, truth.child_frame_id) == (frame_id or 'world',
+                                                             child or 'base_link')
+    assert truth.transform.translation.x == 1.5 and truth.transform.rotation.w == 0.9
+
+
 def assert_bag_has_tf(bag_dir):
     """Check a recorded bag's /tf and /tf_static decode (mcap-ros2-support) with the frames."""
     from pathlib import Path

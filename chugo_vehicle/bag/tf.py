@@ -15,11 +15,18 @@ what it returns next to it, with the same log time:
   continuous joints at the measured angles (origin · rotation about the joint axis).
 
 Every transform carries the stamp of the message it came from.
+
+Cost: the recorder feeds every message through here, so the four source types are read and
+TFMessage is written with ``struct`` straight on little-endian CDR (what Fast DDS sends),
+the URDF's frame names encoded once; other encodings go through rosbags. The bytes are
+those rosbags' serializer writes (test/test_bag_tf.py), the maths in the same operation
+order as before, so the numbers are bit for bit the same.
 """
 from __future__ import annotations
 
 import functools
 import math
+import struct
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -43,29 +50,33 @@ def tf_definition() -> tuple[str, str]:
     return definition, store.hash_rihs01(TF_TYPE)
 
 
-def _quat_rpy(r: float, p: float, y: float) -> np.ndarray:
+def _quat_rpy(r: float, p: float, y: float) -> tuple:
     cr, sr, cp, sp = math.cos(r / 2), math.sin(r / 2), math.cos(p / 2), math.sin(p / 2)
     cy, sy = math.cos(y / 2), math.sin(y / 2)
-    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
-def _quat_axis(axis, angle: float) -> np.ndarray:
+def _unit_axis(axis) -> tuple:
     axis = np.asarray(axis, dtype=float)
     axis = axis / (np.linalg.norm(axis) or 1.0)
+    return float(axis[0]), float(axis[1]), float(axis[2])
+
+
+def _quat_axis(unit_axis, angle: float) -> tuple:
     s = math.sin(angle / 2)
-    return np.array([axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2)])
+    return (unit_axis[0] * s, unit_axis[1] * s, unit_axis[2] * s, math.cos(angle / 2))
 
 
-def _quat_mul(a, b) -> np.ndarray:
+def _quat_mul(a, b) -> tuple:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
 
 
 def parse_urdf_joints(urdf: str) -> dict:
-    """Return joint name → (type, parent, child, xyz, quaternion xyzw, axis) of a URDF."""
+    """Return joint name → (type, parent, child, xyz, quaternion xyzw, unit axis) of a URDF."""
     try:
         root = ET.fromstring(urdf)
     except ET.ParseError as exc:
@@ -81,12 +92,101 @@ def parse_urdf_joints(urdf: str) -> dict:
             axis = joint.find('axis')
             axis = [float(v) for v in (axis.get('xyz') if axis is not None else '1 0 0').split()]
             joints[joint.get('name')] = (joint.get('type'), joint.find('parent').get('link'),
-                                         joint.find('child').get('link'), xyz,
-                                         _quat_rpy(*rpy), axis)
-        except (AttributeError, TypeError, ValueError) as exc:
+                                         joint.find('child').get('link'), tuple(xyz[:3]),
+                                         _quat_rpy(*rpy), _unit_axis(axis))
+        except (AttributeError, TypeError, ValueError, IndexError) as exc:
             raise ChugoError(f'robot_description: bad joint {joint.get("name")!r}: {exc}') \
                 from None
     return joints
+
+
+# ------------------------------------------------------------ CDR (little endian)
+# Alignment counts from the end of the 4-byte encapsulation header, as CDR does.
+_CDR_LE = b'\x00\x01'
+_HEADER = b'\x00\x01\x00\x00'
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_POSE = struct.Struct('<7d')
+
+
+def _align(pos: int, size: int) -> int:
+    return pos + (-(pos - 4) % size)
+
+
+def _read_string(data, pos: int) -> tuple[str, int]:
+    pos = _align(pos, 4)
+    (length,) = _U32.unpack_from(data, pos)
+    pos += 4
+    return bytes(data[pos:pos + length - 1]).decode('utf-8'), pos + length
+
+
+def _read_header(data) -> tuple[int, int, str, int]:
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    frame_id, pos = _read_string(data, 12)
+    return sec, nanosec, frame_id, pos
+
+
+def _odometry_fields(data) -> tuple:
+    """Return (sec, nanosec, frame_id, child_frame_id, (x, y, z, qx, qy, qz, qw))."""
+    sec, nanosec, frame_id, pos = _read_header(data)
+    child, pos = _read_string(data, pos)
+    return sec, nanosec, frame_id, child, _POSE.unpack_from(data, _align(pos, 8))
+
+
+def _joint_state_fields(data) -> tuple:
+    """Return (sec, nanosec, names, positions)."""
+    sec, nanosec, _, pos = _read_header(data)
+    pos = _align(pos, 4)
+    (count,) = _U32.unpack_from(data, pos)
+    pos += 4
+    names = []
+    for _ in range(count):
+        name, pos = _read_string(data, pos)
+        names.append(name)
+    pos = _align(pos, 4)
+    (count,) = _U32.unpack_from(data, pos)
+    pos = _align(pos + 4, 8)
+    return sec, nanosec, names, struct.unpack_from(f'<{count}d', data, pos)
+
+
+def _decoded_odometry(msg) -> tuple:
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id,
+            msg.child_frame_id, (p.x, p.y, p.z, o.x, o.y, o.z, o.w))
+
+
+def _decoded_joint_state(msg) -> tuple:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name),
+            [float(v) for v in msg.position])
+
+
+def _put_string(out: bytearray, encoded: bytes) -> None:
+    out += bytes(-(len(out) - 4) % 4)
+    out += _U32.pack(len(encoded) + 1)
+    out += encoded
+    out += b'\x00'
+
+
+def _tf_cdr(transforms) -> bytes:
+    """Serialise a TFMessage of (sec, nanosec, parent, child, 7 floats) transforms.
+
+    ``parent`` and ``child`` are UTF-8 encoded frame names.
+    """
+    out = bytearray(_HEADER)
+    out += _U32.pack(len(transforms))
+    for sec, nanosec, parent, child, values in transforms:
+        out += bytes(-(len(out) - 4) % 4)
+        out += _STAMP.pack(sec, nanosec)
+        _put_string(out, parent)
+        _put_string(out, child)
+        out += bytes(-(len(out) - 4) % 8)
+        out += _POSE.pack(*values)
+    return bytes(out)
+
+
+def _pose(xyz, q) -> tuple:
+    return (float(xyz[0]), float(xyz[1]), float(xyz[2]),
+            float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
 
 class TfSynthesizer:
@@ -94,28 +194,12 @@ class TfSynthesizer:
 
     def __init__(self):
         self.joints = {}
-        self._static = {}               # child frame -> TransformStamped (the /tf_static set)
+        self._moving = {}               # joint name -> (parent, child (encoded), xyz, q, axis)
+        self._static = {}               # child frame -> transform tuple (the /tf_static set)
         self._world_odom_done = False
 
-    def _transform(self, stamp, parent: str, child: str, xyz, q):
-        store = _store()
-        msgs = store.types
-        header = msgs['std_msgs/msg/Header'](stamp=stamp, frame_id=parent)
-        transform = msgs['geometry_msgs/msg/Transform'](
-            translation=msgs['geometry_msgs/msg/Vector3'](x=float(xyz[0]), y=float(xyz[1]),
-                                                          z=float(xyz[2])),
-            rotation=msgs['geometry_msgs/msg/Quaternion'](x=float(q[0]), y=float(q[1]),
-                                                          z=float(q[2]), w=float(q[3])))
-        return msgs['geometry_msgs/msg/TransformStamped'](header=header, child_frame_id=child,
-                                                          transform=transform)
-
-    def _tf(self, transforms) -> bytes:
-        store = _store()
-        msg = store.types[TF_TYPE](transforms=list(transforms))
-        return bytes(store.serialize_cdr(msg, TF_TYPE))
-
     def _static_message(self) -> tuple[str, bytes]:
-        return '/tf_static', self._tf(self._static.values())
+        return '/tf_static', _tf_cdr(list(self._static.values()))
 
     def on_message(self, topic: str, type_name: str, data: bytes) -> list:
         """Return the (``/tf`` or ``/tf_static``, CDR bytes) pairs one recorded message gives.
@@ -126,51 +210,60 @@ class TfSynthesizer:
         if handler is None:
             return []
         try:
-            msg = _store().deserialize_cdr(bytes(data), type_name)
-            return handler(self, msg)
+            return handler(self, data, type_name)
         except Exception:  # noqa: B902 - a bad message only loses its transforms
             return []
 
     # ------------------------------------------------------------ handlers
-    def _on_description(self, msg) -> list:
-        self.joints = parse_urdf_joints(msg.data)
-        stamp = _store().types['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
-        for name, (kind, parent, child, xyz, q, _) in self.joints.items():
+    def _on_description(self, data, type_name) -> list:
+        text = _store().deserialize_cdr(bytes(data), type_name).data
+        self.joints = parse_urdf_joints(text)
+        self._moving = {}
+        for name, (kind, parent, child, xyz, q, axis) in self.joints.items():
             if kind == 'fixed':
-                self._static[child] = self._transform(stamp, parent, child, xyz, q)
+                self._static[child] = (0, 0, parent.encode(), child.encode(), _pose(xyz, q))
+            elif kind in ('revolute', 'continuous'):
+                self._moving[name] = (parent.encode(), child.encode(), xyz, q, axis)
         return [self._static_message()] if self._static else []
 
-    def _on_truth(self, msg) -> list:
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    def _on_truth(self, data, type_name) -> list:
+        sec, nanosec, frame_id, child, (x, y, z, qx, qy, qz, qw) = \
+            _odometry_fields(data) if data[:2] == _CDR_LE else \
+            _decoded_odometry(_store().deserialize_cdr(bytes(data), type_name))
         out = []
         if not self._world_odom_done:
             self._world_odom_done = True
-            yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
-            self._static['odom'] = self._transform(msg.header.stamp, 'world', 'odom',
-                                                   (p.x, p.y, p.z), _quat_rpy(0.0, 0.0, yaw))
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            self._static['odom'] = (sec, nanosec, b'world', b'odom',
+                                    _pose((x, y, z), _quat_rpy(0.0, 0.0, yaw)))
             out.append(self._static_message())
-        out.append(('/tf', self._tf([self._transform(
-            msg.header.stamp, msg.header.frame_id or 'world', msg.child_frame_id or 'base_link',
-            (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))])))
+        out.append(('/tf', _tf_cdr([(sec, nanosec, (frame_id or 'world').encode(),
+                                     (child or 'base_link').encode(),
+                                     (x, y, z, qx, qy, qz, qw))])))
         return out
 
-    def _on_odom(self, msg) -> list:
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
-        return [('/tf', self._tf([self._transform(msg.header.stamp, msg.header.frame_id or
-                                                  'odom', ODOM_CHILD, (p.x, p.y, p.z),
-                                                  (o.x, o.y, o.z, o.w))]))]
+    def _on_odom(self, data, type_name) -> list:
+        sec, nanosec, frame_id, _, pose = \
+            _odometry_fields(data) if data[:2] == _CDR_LE else \
+            _decoded_odometry(_store().deserialize_cdr(bytes(data), type_name))
+        return [('/tf', _tf_cdr([(sec, nanosec, (frame_id or 'odom').encode(),
+                                  ODOM_CHILD.encode(), pose)]))]
 
-    def _on_joints(self, msg) -> list:
+    def _on_joints(self, data, type_name) -> list:
+        if not self._moving:
+            return []
+        sec, nanosec, names, positions = \
+            _joint_state_fields(data) if data[:2] == _CDR_LE else \
+            _decoded_joint_state(_store().deserialize_cdr(bytes(data), type_name))
         transforms = []
-        for name, angle in zip(msg.name, msg.position):
-            joint = self.joints.get(name)
-            if joint is None or joint[0] not in ('revolute', 'continuous') or \
-                    not math.isfinite(angle):
+        for name, angle in zip(names, positions):
+            joint = self._moving.get(name)
+            if joint is None or not math.isfinite(angle):
                 continue
-            _, parent, child, xyz, q, axis = joint
-            transforms.append(self._transform(msg.header.stamp, parent, child, xyz,
-                                              _quat_mul(q, _quat_axis(axis, float(angle)))))
-        return [('/tf', self._tf(transforms))] if transforms else []
+            parent, child, xyz, q, axis = joint
+            transforms.append((sec, nanosec, parent, child,
+                               _pose(xyz, _quat_mul(q, _quat_axis(axis, float(angle))))))
+        return [('/tf', _tf_cdr(transforms))] if transforms else []
 
 
 _JOINTS = 'sensor_msgs/msg/JointState'

@@ -24,16 +24,27 @@ fresh recorder's would: sim time 0 until the next ``/clock``, the latest message
 transient-local topic first, its own /tf_static.
 A bag that cannot be created is refused with the reason; nothing is recorded until a switch
 succeeds.
+
+Taking messages: the recorder's subscriptions sit in a callback group the executor never
+waits on (:class:`PolledGroup`); a steady timer takes everything every subscription holds
+every :data:`TAKE_PERIOD_S`, topic by topic in arrival order, as ``drain()`` does at a close.
+One executor pass per period instead of one per message is most of the recorder's cost
+saved (``bench/recorder_cpu.py``). Log times stay receive times (the middleware's reception
+stamp); under sim time the sim clock at reception, read from the ``/clock`` samples the
+recorder takes itself, each with its own reception stamp (:class:`SimClockAtReception`).
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 import math
 import sys
 import time
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile as RclpyQoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from std_srvs.srv import Trigger
 
@@ -49,6 +60,59 @@ from chugo_vehicle.bag.writer import BagWriter
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.nodes._common import declare_all
 from chugo_vehicle.nodes._main import run_node
+
+#: [s] how often the recorder takes what its subscriptions hold (a steady timer): a
+#: subscription must hold this long of its topic (the contract's are keep-all).
+TAKE_PERIOD_S = 0.02
+#: the topic whose samples give the sim time at reception (rclpy's time source reads it too)
+CLOCK_TOPIC = '/clock'
+#: messages one take pass takes at most (a close's drain can never loop forever)
+TAKE_LIMIT = 100000
+
+
+class PolledGroup(CallbackGroup):
+    """A callback group the executor never waits on or runs: its owner takes the messages."""
+
+    def can_execute(self, entity) -> bool:
+        """Return False: the executor leaves these entities out of its wait set."""
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        """Return False: nothing here runs through the executor."""
+        return False
+
+    def ending_execution(self, entity) -> None:
+        """Do nothing (nothing began)."""
+
+
+def _taken_by_the_recorder(message) -> None:
+    """Stand in for a subscription callback: a polled subscription's is never called."""
+
+
+class SimClockAtReception:
+    """The sim time when the middleware received a sample, from the /clock samples' receptions.
+
+    Each /clock sample holds from its own reception stamp on; a sample received before any
+    /clock (of this bag) is at sim time 0, as rclpy's clock reads before its first /clock.
+    """
+
+    def __init__(self):
+        self._received = [0]       # reception stamps of the /clock samples [ns], ascending
+        self._sim = [0]            # the sim time each of them set [ns]
+
+    def observe(self, received_ns: int, sim_ns: int) -> None:
+        """Note a /clock sample received at ``received_ns`` that sets ``sim_ns``."""
+        if received_ns >= self._received[-1]:
+            self._received.append(received_ns)
+            self._sim.append(sim_ns)
+
+    def at(self, received_ns: int) -> int:
+        """Return the sim time [ns] of a sample received at ``received_ns``."""
+        return self._sim[max(bisect_right(self._received, received_ns) - 1, 0)]
+
+    def forget_older(self) -> None:
+        """Keep the latest /clock only (samples received before it are all taken)."""
+        del self._received[:-1], self._sim[:-1]
 
 
 class BagRecorder(Node):
@@ -70,12 +134,23 @@ class BagRecorder(Node):
         self._middleware_gone = False      # a take failed: nothing more will arrive
         self._known_end_ns = None          # end_stamp_s of the open bag, if set [ns]
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._polled = PolledGroup()
+        self._sim_clock = SimClockAtReception()
+        self._clock_subscription = None
+        if self._use_sim_time:
+            # best effort matches every /clock publisher (as rclpy's time source does)
+            self._clock_subscription = self.create_subscription(
+                import_message_class('rosgraph_msgs/msg/Clock'), CLOCK_TOPIC,
+                _taken_by_the_recorder,
+                RclpyQoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+                callback_group=self._polled, raw=True)
         self.subscribe_contract_topics()
         # Discovery and flushing run on wall-clock timers, so they run before the first
         # /clock too (a ROS-clock timer under use_sim_time would not): a lockstep run can
         # wait for a topic that only discovery subscribes with its offered type (cmd_vel
         # as TwistStamped).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(TAKE_PERIOD_S, self.take_all, clock=steady)
         self.create_timer(self.config.discovery_period_s, self.discover, clock=steady)
         self.create_timer(min(0.1, self.config.writer.flush_period_s / 2), self.flush_if_due,
                           clock=steady)
@@ -122,6 +197,7 @@ class BagRecorder(Node):
             return response
         if self._use_sim_time:      # as a fresh recorder: sim time 0 until the next /clock
             self.get_clock().set_ros_time_override(Time(clock_type=self.get_clock().clock_type))
+            self._sim_clock = SimClockAtReception()
         self._tf = TfSynthesizer()
         self._ends = StreamEnds()
         output = str(self.get_parameter('output').value).strip()
@@ -193,13 +269,11 @@ class BagRecorder(Node):
         msg_class = import_message_class(type_name)
         old = self._recording.pop(topic, None)
         if old is not None:
+            self.take_all()          # what the old subscription holds, before it goes
             self.destroy_subscription(old[0])
-
-        def on_message(data, info, topic=topic, type_name=normalize_type_name(type_name)):
-            self.record(topic, type_name, data, info)
-
-        subscription = self.create_subscription(msg_class, topic, on_message, to_rclpy(qos),
-                                                raw=True)
+        subscription = self.create_subscription(msg_class, topic, _taken_by_the_recorder,
+                                                to_rclpy(qos),
+                                                callback_group=self._polled, raw=True)
         self._recording[topic] = (subscription, type_name, qos)
         fields = list(msg_class.get_fields_and_field_types().values())
         if fields and fields[0] == 'std_msgs/Header':
@@ -219,10 +293,13 @@ class BagRecorder(Node):
             self._latched[topic] = (type_name, data, info)
         if self.writer.closed:
             return
-        if self._use_sim_time:
+        received = info.get('received_timestamp')
+        if not received:
             log_time = self.get_clock().now().nanoseconds
+        elif self._use_sim_time:
+            log_time = self._sim_clock.at(received)
         else:
-            log_time = int(info.get('received_timestamp') or self.get_clock().now().nanoseconds)
+            log_time = int(received)
         publish_time = int(info.get('source_timestamp') or log_time)
         try:
             if not self.writer.has_topic(topic):  # channels are created on the first message
@@ -259,22 +336,42 @@ class BagRecorder(Node):
                 self.failure = exc
                 raise
 
-    def drain(self):
-        """Record what the middleware already holds for us, so a stop loses nothing taken."""
-        drained = 0
+    def take_all(self) -> int:
+        """Record everything the subscriptions hold (the take timer); return how many.
+
+        /clock first, so every sample taken after it finds the sim time it was received at.
+        """
+        if self._clock_subscription is not None:
+            for data, info in self._take(self._clock_subscription, TAKE_LIMIT):
+                if len(data) >= 12:
+                    self._sim_clock.observe(info.get('received_timestamp') or 0,
+                                            header_stamp_ns(data))
+        taken = 0
         for topic, (subscription, type_name, _) in list(self._recording.items()):
-            while drained < 100000:
-                try:
-                    with subscription.handle:
-                        taken = subscription.handle.take_message(subscription.msg_type, True)
-                except Exception:  # an invalid handle after shutdown: nothing more to take
-                    self._middleware_gone = True
-                    break
-                if taken is None:
-                    break
-                self.record(topic, normalize_type_name(type_name), taken[0], taken[1])
-                drained += 1
-        return drained
+            type_name = normalize_type_name(type_name)
+            for data, info in self._take(subscription, TAKE_LIMIT - taken):
+                self.record(topic, type_name, data, info)
+                taken += 1
+        self._sim_clock.forget_older()
+        return taken
+
+    def _take(self, subscription, limit: int):
+        """Yield (CDR bytes, message info) of what ``subscription`` holds, at most ``limit``."""
+        handle, msg_type = subscription.handle, subscription.msg_type
+        for _ in range(limit):
+            try:
+                with handle:
+                    taken = handle.take_message(msg_type, True)
+            except Exception:  # an invalid handle after shutdown: nothing more to take
+                self._middleware_gone = True
+                return
+            if taken is None:
+                return
+            yield taken
+
+    def drain(self) -> int:
+        """Record what the middleware already holds for us, so a stop loses nothing taken."""
+        return self.take_all()
 
     def await_stream_ends(self) -> int:
         """Under sim time, take messages until no stamped stream is short of the bag's end.
