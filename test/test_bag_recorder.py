@@ -252,3 +252,46 @@ def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_proc
     assert code == 0, err
     assert 'taken at stop' in err
     assert open_bag(output).message_count == 3000
+
+
+def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, node_process):
+    """Under use_sim_time a message logs the /clock received before it, batches or not.
+
+    The recorder takes its messages every 20 ms; ticks 6 ms apart, each followed after 3 ms
+    by a JointState, put several ticks in one batch, so logging the clock at the take would
+    log most messages at a later tick. Margin: a message the middleware delivers later
+    than the next tick (a loaded machine) logs one tick late; at most 10 % may.
+    """
+    from builtin_interfaces.msg import Time
+    from node_helpers import Probe
+    from rclpy.duration import Duration
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    output = tmp_path / 'run'
+    recorder = node_process('bag_recorder', *_recorder_args(output, ['wheel_states'],
+                                                            use_sim_time='true'))
+    probe = Probe(ros_context, 'sim_log_time_probe')
+    ticks = 100
+    try:
+        clock = probe.publisher(Clock, 'clock')
+        wheels = probe.publisher(JointState, 'wheel_states')
+        assert probe.wait_for_subscribers(['clock', 'wheel_states']), recorder.stop()
+        for k in range(1, ticks + 1):
+            clock.publish(Clock(clock=Time(sec=k)))
+            time.sleep(0.003)
+            wheels.publish(JointState(name=['wheel_1'], position=[float(k)]))
+            time.sleep(0.003)
+        assert wheels.wait_for_all_acked(Duration(seconds=10))
+        probe.spin(0.3)
+    finally:
+        probe.close()
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    from rclpy.serialization import deserialize_message
+    second = 1_000_000_000
+    logged = [(round(deserialize_message(m.data, JointState).position[0]), m.log_time_ns)
+              for m in open_bag(output).messages() if m.topic == '/wheel_states']
+    assert [k for k, _ in logged] == list(range(1, ticks + 1))
+    late = [(k, log) for k, log in logged if log != k * second]
+    assert all(log == (k - 1) * second for k, log in late), late
+    assert len(late) <= 0.1 * ticks, late
