@@ -31,7 +31,9 @@ every :data:`TAKE_PERIOD_S`, topic by topic in arrival order, as ``drain()`` doe
 One executor pass per period instead of one per message is most of the recorder's cost
 saved (``bench/recorder_cpu.py``). Log times stay receive times (the middleware's reception
 stamp); under sim time the sim clock at reception, read from the ``/clock`` samples the
-recorder takes itself, each with its own reception stamp (:class:`SimClockAtReception`).
+recorder takes itself, each with its own reception stamp (:class:`SimClockAtReception`);
+those samples also set the node clock (rclpy's time source, one executor pass per /clock
+sample, has its subscription removed).
 """
 from __future__ import annotations
 
@@ -144,6 +146,13 @@ class BagRecorder(Node):
                 _taken_by_the_recorder,
                 RclpyQoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
                 callback_group=self._polled, raw=True)
+            # rclpy's time source would cost an executor pass per /clock sample: its
+            # subscription goes, and the recorder sets the node clock from the samples it
+            # takes (take_all).
+            for subscription in list(self.subscriptions):
+                if subscription.topic_name == CLOCK_TOPIC and \
+                        subscription.callback_group is not self._polled:
+                    self.destroy_subscription(subscription)
         self.subscribe_contract_topics()
         # Discovery and flushing run on wall-clock timers, so they run before the first
         # /clock too (a ROS-clock timer under use_sim_time would not): a lockstep run can
@@ -342,10 +351,15 @@ class BagRecorder(Node):
         /clock first, so every sample taken after it finds the sim time it was received at.
         """
         if self._clock_subscription is not None:
+            latest = None
             for data, info in self._take(self._clock_subscription, TAKE_LIMIT):
                 if len(data) >= 12:
-                    self._sim_clock.observe(info.get('received_timestamp') or 0,
-                                            header_stamp_ns(data))
+                    latest = header_stamp_ns(data)
+                    self._sim_clock.observe(info.get('received_timestamp') or 0, latest)
+            if latest is not None:       # the node clock, as rclpy's time source would set it
+                clock = self.get_clock()
+                clock.set_ros_time_override(Time(nanoseconds=latest,
+                                                 clock_type=clock.clock_type))
         taken = 0
         for topic, (subscription, type_name, _) in list(self._recording.items()):
             type_name = normalize_type_name(type_name)
