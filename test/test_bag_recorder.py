@@ -257,7 +257,7 @@ def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_proc
 def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, node_process):
     """Under use_sim_time a message logs the /clock received before it, batches or not.
 
-    The recorder takes its messages every 20 ms; ticks 6 ms apart, each followed after 3 ms
+    The recorder takes its messages every 50 ms; ticks 6 ms apart, each followed after 3 ms
     by a JointState, put several ticks in one batch, so logging the clock at the take would
     log most messages at a later tick. Margin: a message the middleware delivers later
     than the next tick (a loaded machine) logs one tick late; at most 10 % may.

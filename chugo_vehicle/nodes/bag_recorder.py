@@ -65,7 +65,7 @@ from chugo_vehicle.nodes._main import run_node
 
 #: [s] how often the recorder takes what its subscriptions hold (a steady timer): a
 #: subscription must hold this long of its topic (the contract's are keep-all).
-TAKE_PERIOD_S = 0.02
+TAKE_PERIOD_S = 0.05
 #: the topic whose samples give the sim time at reception (rclpy's time source reads it too)
 CLOCK_TOPIC = '/clock'
 #: messages one take pass takes at most (a close's drain can never loop forever)
