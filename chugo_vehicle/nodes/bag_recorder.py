@@ -276,9 +276,13 @@ class BagRecorder(Node):
 
     def _subscribe(self, topic: str, type_name: str, qos: QosProfile):
         msg_class = import_message_class(type_name)
-        old = self._recording.pop(topic, None)
+        old = self._recording.get(topic)
         if old is not None:
-            self.take_all()          # what the old subscription holds, before it goes
+            # a QoS change: what the old subscription holds is recorded before it goes (not
+            # after a type change: those samples would open the channel with the old type)
+            if normalize_type_name(old[1]) == normalize_type_name(type_name):
+                self.take_all()
+            del self._recording[topic]
             self.destroy_subscription(old[0])
         subscription = self.create_subscription(msg_class, topic, _taken_by_the_recorder,
                                                 to_rclpy(qos),
