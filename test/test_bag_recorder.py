@@ -295,3 +295,39 @@ def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, no
     late = [(k, log) for k, log in logged if log != k * second]
     assert all(log == (k - 1) * second for k, log in late), late
     assert len(late) <= 0.1 * ticks, late
+
+
+def test_messages_of_one_log_time_keep_the_order_they_were_received_in(
+        tmp_path, ros_context, node_process):
+    """Two topics published in turn, all at one log time (sim time 0): read in turn.
+
+    Under sim time the messages of one sample share a log time, and a player (and the
+    replay check) keeps the file order among equal log times, so the recorder must write
+    in the order it received, across topics, although it takes topic by topic in batches.
+    """
+    from node_helpers import Probe
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+    output = tmp_path / 'run'
+    topics = ['wheel_states', 'wheel_references']
+    recorder = node_process('bag_recorder', *_recorder_args(output, topics,
+                                                            use_sim_time='true'))
+    probe = Probe(ros_context, 'order_probe')
+    count = 60
+    try:
+        pubs = [probe.publisher(JointState, t) for t in topics]
+        assert probe.wait_for_subscribers(topics), recorder.stop()
+        for k in range(count):
+            for pub in pubs:
+                pub.publish(JointState(name=['wheel_1'], position=[float(k)]))
+                time.sleep(0.002)       # one reception after the other
+        assert all(p.wait_for_all_acked(Duration(seconds=10)) for p in pubs)
+        probe.spin(0.3)
+    finally:
+        probe.close()
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    from rclpy.serialization import deserialize_message
+    read = [(m.topic, round(deserialize_message(m.data, JointState).position[0]))
+            for m in open_bag(output).messages()]
+    assert read == [(f'/{t}', k) for k in range(count) for t in topics], read[:12]

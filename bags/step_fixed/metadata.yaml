@@ -5,30 +5,8 @@ rosbag2_bagfile_information:
     nanoseconds: 5350000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 8900
+  message_count: 8835
   topics_with_message_count:
-  - topic_metadata:
-      name: /cmd_vel
-      type: geometry_msgs/msg/TwistStamped
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-    message_count: 214
   - topic_metadata:
       name: /diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
@@ -95,7 +73,29 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 60
+    message_count: 37
+  - topic_metadata:
+      name: /cmd_vel
+      type: geometry_msgs/msg/TwistStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+    message_count: 172
   - topic_metadata:
       name: /robot_description
       type: std_msgs/msg/String
@@ -141,8 +141,8 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
     message_count: 2
   - topic_metadata:
-      name: /analog_inputs
-      type: sensor_msgs/msg/JointState
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
     message_count: 536
   - topic_metadata:
       name: /wheel_states
@@ -207,8 +207,8 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
     message_count: 2142
   - topic_metadata:
-      name: /clock
-      type: rosgraph_msgs/msg/Clock
+      name: /analog_inputs
+      type: sensor_msgs/msg/JointState
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
     message_count: 536
   - topic_metadata:
       name: /sim/odom
@@ -458,6 +458,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 5350000000
-    message_count: 8900
+    message_count: 8835
   custom_data: null
   ros_distro: jazzy

@@ -70,6 +70,10 @@ TAKE_PERIOD_S = 0.05
 CLOCK_TOPIC = '/clock'
 #: messages one take pass takes at most (a close's drain can never loop forever)
 TAKE_LIMIT = 100000
+#: [ns] a take pass writes what was received this long before it began and holds the rest
+#: for the next pass: topics are taken one after another, and a message received while an
+#: earlier topic was being taken must not be written before that topic's next messages
+HOLD_NS = 20_000_000
 
 
 class PolledGroup(CallbackGroup):
@@ -112,9 +116,15 @@ class SimClockAtReception:
         """Return the sim time [ns] of a sample received at ``received_ns``."""
         return self._sim[max(bisect_right(self._received, received_ns) - 1, 0)]
 
-    def forget_older(self) -> None:
-        """Keep the latest /clock only (samples received before it are all taken)."""
-        del self._received[:-1], self._sim[:-1]
+    def forget_older(self, before_ns: int | None = None) -> None:
+        """Forget the /clock samples no message still to be written can need.
+
+        Keeps the latest sample received at or before ``before_ns`` (every message received
+        before that is written) and every later one; None: the latest only.
+        """
+        keep = len(self._received) - 1 if before_ns is None else \
+            max(bisect_right(self._received, before_ns) - 1, 0)
+        del self._received[:keep], self._sim[:keep]
 
 
 class BagRecorder(Node):
@@ -137,6 +147,8 @@ class BagRecorder(Node):
         self._known_end_ns = None          # end_stamp_s of the open bag, if set [ns]
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._polled = PolledGroup()
+        self._held = []                    # taken, received too recently to be written yet
+        self._arrivals = 0                 # taken so far: the order among equal stamps
         self._sim_clock = SimClockAtReception()
         self._clock_subscription = None
         if self._use_sim_time:
@@ -349,11 +361,15 @@ class BagRecorder(Node):
                 self.failure = exc
                 raise
 
-    def take_all(self) -> int:
-        """Record everything the subscriptions hold (the take timer); return how many.
+    def take_all(self, hold: bool = True) -> int:
+        """Record what the subscriptions hold (the take timer); return how many were written.
 
-        /clock first, so every sample taken after it finds the sim time it was received at.
+        Written in the order the middleware received them, across topics; with ``hold``,
+        what was received less than :data:`HOLD_NS` before the pass began waits for the next
+        pass (a close takes with ``hold`` False and writes everything). /clock first, so
+        every sample taken after it finds the sim time it was received at.
         """
+        cutoff = time.time_ns() - HOLD_NS if hold else None
         if self._clock_subscription is not None:
             latest = None
             for data, info in self._take(self._clock_subscription, TAKE_LIMIT):
@@ -364,14 +380,24 @@ class BagRecorder(Node):
                 clock = self.get_clock()
                 clock.set_ros_time_override(Time(nanoseconds=latest,
                                                  clock_type=clock.clock_type))
-        taken = 0
+        batch, self._held = self._held, []
         for topic, (subscription, type_name, _) in list(self._recording.items()):
             type_name = normalize_type_name(type_name)
-            for data, info in self._take(subscription, TAKE_LIMIT - taken):
-                self.record(topic, type_name, data, info)
-                taken += 1
-        self._sim_clock.forget_older()
-        return taken
+            for data, info in self._take(subscription, TAKE_LIMIT - len(batch)):
+                self._arrivals += 1
+                batch.append((info.get('received_timestamp') or 0, self._arrivals, topic,
+                              type_name, data, info))
+        # in the order the middleware received them, across topics: messages of one sample
+        # share a log time under sim time, and a player keeps the file order among equal
+        # log times, so a replay feeds the nodes in the order the graph did
+        batch.sort(key=lambda item: item[:2])
+        if cutoff is not None:
+            split = bisect_right([item[0] for item in batch], cutoff)
+            batch, self._held = batch[:split], batch[split:]
+        for _, _, topic, type_name, data, info in batch:
+            self.record(topic, type_name, data, info)
+        self._sim_clock.forget_older(cutoff)
+        return len(batch)
 
     def _take(self, subscription, limit: int):
         """Yield (CDR bytes, message info) of what ``subscription`` holds, at most ``limit``."""
@@ -389,7 +415,7 @@ class BagRecorder(Node):
 
     def drain(self) -> int:
         """Record what the middleware already holds for us, so a stop loses nothing taken."""
-        return self.take_all()
+        return self.take_all(hold=False)
 
     def await_stream_ends(self) -> int:
         """Under sim time, take messages until no stamped stream is short of the bag's end.
