@@ -314,7 +314,10 @@ class EpisodeGraph:
             return
         driver.spin(LAST_ANSWER_WAIT_S, until=lambda: driver.answered(int(last)))
         driver.spin(LAST_ANSWER_MARGIN_S)
-        mark_bag_end(driver, int(last))
+        try:
+            mark_bag_end(driver, int(last))
+        except ChugoError as exc:     # the bag closes as before, without the wait for tails
+            print(f'chugo run: warning: {exc}', file=sys.stderr)
 
     def close(self) -> dict:
         """Stop every process, close the driver; return name → the last lines it wrote."""
