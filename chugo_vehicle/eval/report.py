@@ -85,8 +85,12 @@ def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
              f'engine {doc.get("engine", "?")}, {doc.get("jobs", "?")} runs at a time; '
              f'simulator profile **{doc["profile"]}**, {doc["runs_per_cell"]} runs per cell '
              f'from seed {doc["seed"]}; wall time {fmt(doc.get("wall_s", 0) / 60)} min; '
-             f'{doc.get("errors", 0)} runs ended in an error. Numbers: `results.json`; every '
-             "run: `runs.jsonl`; bags of each cell's first seed in `bags/`.", '',
+             f'{doc.get("errors", 0)} runs ended in an error'
+             + (f'; **{doc["left_lockstep"]} graph runs left lockstep** (the simulator went on '
+                'without an answer: a host short of CPU; their numbers are not the core '
+                "engine's, rerun with fewer --jobs)" if doc.get('left_lockstep') else '')
+             + ". Numbers: `results.json`; every run: `runs.jsonl`; bags of each cell's "
+             'first seed in `bags/`.', '',
              STATISTICS_NOTE, '',
              'Averaging within a run (docs/evaluation.md): mean |ratio| over the samples where '
              'the wheel and its reference turn faster than 0.5 rad/s, after the first 0.5 s; '

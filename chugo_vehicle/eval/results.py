@@ -98,6 +98,24 @@ def step_limit(results: Iterable, controller: str, heights: Sequence[float],
             'censored_fraction': fit['censored_fraction']}
 
 
+def left_lockstep(result) -> bool:
+    """Return whether a graph run went on without an answer (a missed command or cycle).
+
+    The simulator waits ``lockstep_timeout_s`` of wall time for each sample's answer and
+    then goes on without it, so on a host starved of CPU a graph run can differ from the
+    core engine's. Sample 0 is unanswered by design (one missed cycle).
+    """
+    extra = result.extra or {}
+
+    def count(key: str) -> int:
+        try:
+            return int(extra.get(key) or 0)
+        except (TypeError, ValueError):
+            return 0
+
+    return count('missed_cmd_vel') > 0 or count('missed_cycles') > 1
+
+
 def aggregate(results: Sequence, *, scenarios: Sequence[str], modes: Sequence[str],
               sweep_modes: Sequence[str], heights: Sequence[float], meta: dict) -> dict:
     """Return the ``results.json`` document; ``meta`` gives profile, runs_per_cell, seed, ...."""
@@ -107,6 +125,7 @@ def aggregate(results: Sequence, *, scenarios: Sequence[str], modes: Sequence[st
     doc.update({k: v for k, v in meta.items() if k not in doc})
     errors = [r for r in results if r.outcome == 'error']
     doc['errors'] = len(errors)
+    doc['left_lockstep'] = sum(left_lockstep(r) for r in results)
     cells = [r for r in results if is_cell_run(r)]
     for scenario in scenarios:
         by_mode = {m: [r for r in cells if r.spec.scenario == scenario
