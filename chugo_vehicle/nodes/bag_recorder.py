@@ -27,7 +27,8 @@ succeeds.
 
 Taking messages: the recorder's subscriptions sit in a callback group the executor never
 waits on (:class:`PolledGroup`); a steady timer takes everything every subscription holds
-every :data:`TAKE_PERIOD_S`, topic by topic in arrival order, as ``drain()`` does at a close.
+every :data:`TAKE_PERIOD_S`, as ``drain()`` does at a close, and writes it in the order the
+middleware received it, across topics (:meth:`BagRecorder.take_all`).
 One executor pass per period instead of one per message is most of the recorder's cost
 saved (``bench/recorder_cpu.py``). Log times stay receive times (the middleware's reception
 stamp); under sim time the sim clock at reception, read from the ``/clock`` samples the
