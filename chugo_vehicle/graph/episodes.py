@@ -126,7 +126,6 @@ def next_episode(driver, episode: Episode, recording: bool) -> None:
     the episode's parameters. :class:`EpisodeRefused` if the recorder or the simulator
     refuses; the caller then calls ``/vehicle_sim/reset_episode``.
     """
-    from rcl_interfaces.srv import SetParameters
     from std_srvs.srv import Trigger
     driver.new_episode(episode.command)
     for name in CONTROL_NODES:
@@ -135,16 +134,19 @@ def next_episode(driver, episode: Episode, recording: bool) -> None:
             raise ChugoError(f'{name} did not reset: {response.message}')
     if recording:    # also before a refused episode: the old bag is closed in any case
         switch_bag(driver, episode.bag)
-    request = SetParameters.Request(parameters=_parameters(episode.sim_parameters()))
-    results = driver.call(SetParameters, '/vehicle_sim/set_parameters', request).results
-    refused = [r.reason for r in results if not r.successful]
+    refused = set_parameters(driver, 'vehicle_sim', episode.sim_parameters())
     if refused:
-        raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused[0]}')
+        raise EpisodeRefused(f'vehicle_sim refused the episode parameters: {refused}')
 
 
-def _parameters(values: dict) -> list:
+def set_parameters(driver, node: str, values: dict) -> str | None:
+    """Set ``values`` on ``node`` (``/NODE/set_parameters``); return the first refusal, if any."""
+    from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
-    return [Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+    request = SetParameters.Request(parameters=[
+        Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
+    results = driver.call(SetParameters, f'/{node}/set_parameters', request).results
+    return next((r.reason for r in results if not r.successful), None)
 
 
 def switch_bag(driver, bag: Path) -> None:
@@ -154,13 +156,10 @@ def switch_bag(driver, bag: Path) -> None:
     :class:`EpisodeRefused` with the recorder's reason if ``bag`` cannot be created (the
     recorder then records nothing until the next switch).
     """
-    from rcl_interfaces.srv import SetParameters
     from std_srvs.srv import Trigger
-    request = SetParameters.Request(parameters=_parameters({'output': str(bag)}))
-    results = driver.call(SetParameters, '/bag_recorder/set_parameters', request).results
-    refused = [r.reason for r in results if not r.successful]
+    refused = set_parameters(driver, 'bag_recorder', {'output': str(bag)})
     if refused:
-        raise EpisodeRefused(f'bag_recorder refused output {bag}: {refused[0]}')
+        raise EpisodeRefused(f'bag_recorder refused output {bag}: {refused}')
     response = driver.call(Trigger, '/bag_recorder/switch_bag', Trigger.Request(),
                            timeout_s=SWITCH_TIMEOUT_S)
     if not response.success:
@@ -173,12 +172,9 @@ def mark_bag_end(driver, stamp_ns: int) -> None:
     Its next close (switch or stop) then waits for every stream to reach that sample
     (bag/stream_ends.py), even one whose tail the middleware has yet to repeat.
     """
-    from rcl_interfaces.srv import SetParameters
-    request = SetParameters.Request(parameters=_parameters({'end_stamp_s': stamp_ns * 1e-9}))
-    results = driver.call(SetParameters, '/bag_recorder/set_parameters', request).results
-    refused = [r.reason for r in results if not r.successful]
+    refused = set_parameters(driver, 'bag_recorder', {'end_stamp_s': stamp_ns * 1e-9})
     if refused:
-        raise ChugoError(f'bag_recorder refused end_stamp_s: {refused[0]}')
+        raise ChugoError(f'bag_recorder refused end_stamp_s: {refused}')
 
 
 def reset_episode(driver) -> None:
