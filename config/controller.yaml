@@ -32,7 +32,7 @@ reference_generator:
     use_stamped_cmd_vel: false
     cmd_vel_timeout_s: 0.5           # older cmd_vel -> zero references
     lockstep_cmd_period_s: 0.0       # lockstep driver's command period (chugo run: 0.05), 0 = off
-    cmd_wait_s: 0.5                  # longest wall wait for that command (chugo run: 1.0)
+    cmd_wait_s: 0.5                  # longest wall wait for that command (chugo run: 8.0)
     cmd_linear_max_mps: 2.0          # faster commands are rejected as garbage
     cmd_angular_max_radps: 6.0
     max_linear_velocity_mps: 0.0     # optional limits, 0 = off
@@ -54,7 +54,7 @@ traction_controller:
     reference_timeout_s: 0.05        # reference older than this vs. the wheel sample -> zero torque
     sensor_timeout_s: 0.25           # no wheel_states for this long (node time) -> zero torque
     reference_wait_s: 0.2            # max wait (wall) for the previous sample's reference:
-                                     # lockstep stays deterministic; chugo run sets 1.0
+                                     # lockstep stays deterministic; chugo run sets 8.0
                                      # in lockstep, 0.02 with --realtime
     control_period_s: 0.01
     max_wheel_speed_radps: 200.0

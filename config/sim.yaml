@@ -11,7 +11,7 @@ vehicle_sim:
     seed: 0
     control_rate_hz: 100.0
     physics_rate_hz: 300.0      # an integer multiple of control_rate_hz
-    lockstep_timeout_s: 2.0     # wall time before a missing command counts as missed (> the controller's reference_wait_s)
+    lockstep_timeout_s: 2.0     # wall time before a missing command counts as missed (> the controller's reference_wait_s; chugo run: 10)
     step_height_m: -1.0         # < 0: the scenario's own value
     slope_angle_deg: -1.0
     slope_height_m: -1.0

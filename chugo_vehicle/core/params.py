@@ -170,8 +170,14 @@ LOCKSTEP_CMD_PERIOD_S = 0.05
 #: the same cycle (the reference generator's ``cmd_wait_s``, the controller's
 #: ``reference_wait_s``). In lockstep these waits end when the message arrives, never by the
 #: bound, unless a message is lost or the host stalls; a bound the host can exceed makes the
-#: run depend on the host's load. 1 s stays below vehicle_sim's ``lockstep_timeout_s`` (2 s).
-LOCKSTEP_WAIT_S = 1.0
+#: run depend on the host's load. A reliable sample lost on the way reaches its reader only
+#: when the writer repeats it, which took about 5 s here (docs/bags.md, "Nothing lost"), so
+#: the bound lies above that repair time.
+LOCKSTEP_WAIT_S = 8.0
+#: ``chugo run`` in lockstep: vehicle_sim's ``lockstep_timeout_s`` (config/sim.yaml: 2 s, for
+#: graphs started by hand), above the control nodes' bound so that their late answer, not the
+#: simulator's miss, decides a cycle. A child that dies ends the run at once (graph/episodes.py).
+LOCKSTEP_TIMEOUT_S = 10.0
 
 
 def run_overrides(node: str, controller: str, *, stamped_cmd_vel: bool = True,
@@ -283,7 +289,7 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
         ParamSpec('sensor_timeout_s', 0.25, 'no wheel_states for this long (node time: '
                   'wall, or sim time under use_sim_time) publishes zero torque [s]', 1e-3, 10.0),
         ParamSpec('reference_wait_s', 0.2, 'how long a wheel sample may wait for the '
-                  "previous sample's reference (wall time) [s]", 0.0, 1.0),
+                  "previous sample's reference (wall time) [s]", 0.0, 10.0),
         ParamSpec('control_period_s', 0.01, 'nominal control period [s]', 1e-4, 1.0),
         ParamSpec('max_wheel_speed_radps', 200.0, 'wheel speeds or references beyond this '
                   'are garbage [rad/s]', 1.0, 1e4),

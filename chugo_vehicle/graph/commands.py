@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from chugo_vehicle.core.params import run_overrides
+from chugo_vehicle.core.params import LOCKSTEP_TIMEOUT_S, run_overrides
 from chugo_vehicle.graph.driver import CMD_VEL_SIM_PERIOD_NS
 from chugo_vehicle.paths import config_path
 
@@ -86,6 +86,8 @@ def sim_argv(args, live: bool = False) -> list[str]:
     overrides = [f'scenario:={args.scenario}', f'seed:={args.seed}',
                  f'mode:={"realtime" if args.realtime else "lockstep"}',
                  f'exit_on_end:={"false" if live else "true"}']
+    if not args.realtime:   # a lost sample's repair must not count as a missed cycle
+        overrides.append(f'lockstep_timeout_s:={LOCKSTEP_TIMEOUT_S!r}')
     if args.profile:
         overrides.append(f'profile:={args.profile}')
     if args.height is not None:
