@@ -41,14 +41,30 @@ def test_a_known_end_finds_streams_that_all_stop_short():
     assert ends.short(known_ns=1000 * MS) == {}        # an earlier "end" changes nothing
 
 
-def test_one_message_gives_no_period_and_a_new_timeline_starts_over():
-    ends = _ends({'/a': [0, 10 * MS, 20 * MS, 30 * MS], '/b': [5 * MS]})
+def test_two_messages_give_no_period_and_a_new_timeline_starts_over():
+    ends = _ends({'/a': [0, 10 * MS, 20 * MS, 30 * MS], '/b': [5 * MS, 15 * MS]})
     assert ends.short(known_ns=1000 * MS) == {'/a': 30 * MS}    # /b: no period to judge by
     ends.observe('/a', 0)                              # time went back: a new timeline
-    assert ends.short(known_ns=1000 * MS) == {}
     ends.observe('/a', 10 * MS)
-    assert ends.short(known_ns=1000 * MS) == {'/a': 10 * MS}
-    assert ends.end_ns() == 10 * MS                    # /a's old end is forgotten
+    assert ends.short(known_ns=1000 * MS) == {}
+    ends.observe('/a', 20 * MS)
+    assert ends.short(known_ns=1000 * MS) == {'/a': 20 * MS}
+    assert ends.end_ns() == 20 * MS                    # /a's old end is forgotten
+
+
+def test_a_stream_on_a_wall_timer_stamped_in_sim_time_is_not_waited_for():
+    """/diagnostics fires on a steady timer: its sim stamps follow the host's speed.
+
+    Its next sample comes when the timer fires after the episode's end, up to its wall
+    period later, and none of it is missing; waiting for it cost a switch up to 0.9 s.
+    """
+    ends = _ends({'/wheel_states': range(0, 5720 * MS, 10 * MS),
+                  '/diagnostics': [3200 * MS, 4100 * MS, 4600 * MS]})   # irregular
+    assert ends.short() == {}
+    ends = _ends({'/diagnostics': [3600 * MS, 4100 * MS, 4600 * MS]})   # a period: 0.5 s
+    assert ends.short(known_ns=5710 * MS) == {'/diagnostics': 4600 * MS}
+    ends = _ends({'/a': [0, 1000 * MS, 2005 * MS]})    # within 1 %: still a period
+    assert ends.short(known_ns=4000 * MS) == {'/a': 2005 * MS}
 
 
 def test_wall_clock_stamps_are_not_judged():
