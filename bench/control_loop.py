@@ -19,6 +19,7 @@ import json
 import os
 from pathlib import Path
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -182,6 +183,29 @@ def measure_rate(rate, seconds, executor, env, tmp, warmup=2.0, stack=False) -> 
     return out
 
 
+def measure_repeated(rate, repeats, seconds, executor, env, tmp, stack=False) -> dict:
+    """Run :func:`measure_rate` ``repeats`` times; the first run's figures plus the medians.
+
+    A p99 over 30 s rests on its 60 slowest cycles, and on this shared 2-core machine the
+    ratio of two of them (chain / floor) moved between 0.9 and 1.7 from run to run; the
+    median over repeats is the figure to quote.
+    """
+    runs = [measure_rate(rate, seconds, executor, env, tmp, stack=stack)
+            for _ in range(repeats)]
+    out = dict(runs[0])
+    if repeats > 1:
+        def median(key):
+            values = [r[key] for r in runs if r.get(key) is not None]
+            return round(statistics.median(values), 3) if values else None
+        out['repeats'] = [{k: r.get(k) for k in ('load_start', 'p50_ms', 'p99_ms', 'max_ms',
+                                                 'floor_p99_ms', 'p99_over_floor',
+                                                 'missed_cycles')} for r in runs]
+        out['p99_median_ms'] = median('p99_ms')
+        out['floor_p99_median_ms'] = median('floor_p99_ms')
+        out['p99_over_floor_median'] = median('p99_over_floor')
+    return out
+
+
 def _children(pid: int) -> list:
     """Return the pids of a process's direct children (Linux /proc)."""
     try:
@@ -305,6 +329,15 @@ def _version(name: str):
         return None
 
 
+def _medians(r: dict) -> str:
+    """Return the medians cell of one rate's row ('–' for a single measurement)."""
+    if 'repeats' not in r:
+        return '–'
+    ratios = ', '.join(str(x.get('p99_over_floor')) for x in r['repeats'])
+    return (f'{r["p99_median_ms"]} / {r["floor_p99_median_ms"]}, '
+            f'{r["p99_over_floor_median"]} (each: {ratios})')
+
+
 def write_markdown(results: dict, path: Path) -> None:
     """Write the Markdown summary of a results dict."""
     machine = results.get('machine', {})
@@ -313,7 +346,8 @@ def write_markdown(results: dict, path: Path) -> None:
     lines = ['# Control-loop benchmark', '',
              f'executor: {results.get("executor")}, control nodes {layout}, '
              f'{results.get("seconds_per_rate"):g} s per '
-             f'rate; {machine.get("cpus")} CPUs, 1-min load average '
+             f'rate, {results.get("repeats", 1)} measurement(s) each; '
+             f'{machine.get("cpus")} CPUs, 1-min load average '
              f'{machine.get("load_start")} at the start, {machine.get("load_end")} at the end; '
              f'real-time overrides {machine.get("realtime_overrides")}', '',
              'Latency = wheel_states stamp → wheel_effort_commands receipt (torque path); '
@@ -321,15 +355,15 @@ def write_markdown(results: dict, path: Path) -> None:
              'through four bare relays (same executor, QoS).', '',
              '| rate [Hz] | load | p50 [ms] | p99 [ms] | max [ms] | missed | achieved [Hz] | '
              'floor p50 / p99 [ms] | p99 / floor p99 | reference path p50 / p99 [ms] | '
-             'CPU % per node |',
-             '|---:|---|---:|---:|---:|---:|---:|---|---:|---|---|']
+             'CPU % per node | median of repeats: p99 / floor p99 [ms], ratio |',
+             '|---:|---|---:|---:|---:|---:|---:|---|---:|---|---|---|']
     for rate, r in results['rates'].items():
         cpu = ', '.join(f'{k} {v}' for k, v in r['cpu_percent'].items())
         lines.append(f'| {rate} | {r.get("load_start")}→{r.get("load_end")} | {r["p50_ms"]} | '
                      f'{r["p99_ms"]} | {r["max_ms"]} | {r["missed_cycles"]} | '
                      f'{r["achieved_hz"]} | {r["floor_p50_ms"]} / {r["floor_p99_ms"]} | '
                      f'{r.get("p99_over_floor")} | {r["reference_path_p50_ms"]} / '
-                     f'{r["reference_path_p99_ms"]} | {cpu} |')
+                     f'{r["reference_path_p99_ms"]} | {cpu} | {_medians(r)} |')
     lock = results.get('lockstep') or {}
     lines += ['', f'lockstep RTF (0.09 m step, climbing profile, 100 Hz control, loop only): '
               f'{results.get("lockstep_rtf")}; with start-up {lock.get("rtf_with_startup")} '
@@ -347,6 +381,9 @@ def main() -> int:
     parser.add_argument('--rates', type=int, nargs='*', default=[100, 200, 500])
     parser.add_argument('--executor', choices=['single', 'events'], default='events',
                         help="CHUGO_EXECUTOR of the nodes and the helpers' executor")
+    parser.add_argument('--repeats', type=int, default=1,
+                        help='measurements per rate; with more than one the medians are '
+                        'added (p99_over_floor_median)')
     parser.add_argument('--skip-lockstep', action='store_true')
     parser.add_argument('--stack', action='store_true',
                         help='the four control nodes as one control_stack process (the '
@@ -359,13 +396,15 @@ def main() -> int:
     env['CHUGO_EXECUTOR'] = args.executor
     load_start = load_average()
     results = {'rates': {}, 'lockstep_rtf': None, 'executor': args.executor,
-               'seconds_per_rate': args.seconds, 'control_stack': args.stack,
+               'seconds_per_rate': args.seconds, 'repeats': max(1, args.repeats),
+               'control_stack': args.stack,
                'driver_events': args.driver_events}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
             print(f'rate {rate} Hz ...', flush=True)
-            results['rates'][str(rate)] = measure_rate(rate, args.seconds, args.executor, env,
-                                                       Path(tmp), stack=args.stack)
+            results['rates'][str(rate)] = measure_repeated(
+                rate, max(1, args.repeats), args.seconds, args.executor, env, Path(tmp),
+                stack=args.stack)
             print(json.dumps(results['rates'][str(rate)]), flush=True)
     if not args.skip_lockstep:
         print('lockstep closed loop ...', flush=True)
