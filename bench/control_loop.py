@@ -227,9 +227,10 @@ def _comm(pid: int):
 def measure_lockstep(env, tmp, stack: bool = False, driver_events: bool = False) -> dict:
     """Time `chugo run step --profile climbing` in lockstep: simulated s per wall s.
 
-    The loop's RTF comes from the simulator's own status messages, stamped on arrival by a
-    listener: (t_last − t_first) / (wall_last − wall_first), i.e. start-up (process start,
-    discovery, graph wait) and shutdown are excluded. CPU seconds per child process are
+    The loop's RTF is the simulated time over ``chugo run``'s own loop wall (its summary's
+    ``timing_s.loop``: first sample to end status), i.e. start-up (process start, discovery,
+    graph wait) and shutdown are excluded; the simulator's status messages stamped on
+    arrival by a listener are the fallback. CPU seconds per child process are
     sampled while it runs, to show where the time goes.
     """
     domain = reserve_domain_id()  # held (lock file) so no other run shares it
@@ -269,11 +270,14 @@ def measure_lockstep(env, tmp, stack: bool = False, driver_events: bool = False)
     stop_group(listener, 10.0)
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     statuses = json.loads(status_path.read_text())['status'] if status_path.exists() else []
-    rtf = None
-    if len(statuses) >= 2:
+    sim_s = summary.get('t_s')
+    # the loop's wall: chugo run's own, from the first sample to the end status (the status
+    # listener, a late joiner, saw only the last 0.13 s of a run at 5x real time)
+    loop_s = (summary.get('timing_s') or {}).get('loop')
+    rtf = round(float(sim_s) / loop_s, 2) if sim_s and loop_s else None
+    if rtf is None and len(statuses) >= 2:
         (w0, t0), (w1, t1) = statuses[0], statuses[-1]
         rtf = round((t1 - t0) / max(w1 - w0, 1e-9), 2)
-    sim_s = summary.get('t_s')
     cpu_by_name = {}
     for pid, seconds in cpu.items():
         name = names.get(pid, str(pid))
@@ -282,8 +286,9 @@ def measure_lockstep(env, tmp, stack: bool = False, driver_events: bool = False)
             'lockstep': {'rtf_loop': rtf,
                          'rtf_with_startup': round(float(sim_s) / wall, 2) if sim_s else None,
                          'sim_s': sim_s, 'wall_s_with_startup': round(wall, 2),
-                         'loop_wall_s': (round(statuses[-1][0] - statuses[0][0], 2)
-                                         if len(statuses) >= 2 else None),
+                         'loop_wall_s': loop_s if loop_s else (
+                             round(statuses[-1][0] - statuses[0][0], 2)
+                             if len(statuses) >= 2 else None),
                          'status_first_last': ([statuses[0][1], statuses[-1][1]]
                                                if statuses else None),
                          'status_count': len(statuses),

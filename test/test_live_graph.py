@@ -148,6 +148,10 @@ def test_an_episode_on_a_live_graph_equals_a_fresh_graph(tmp_path):
     assert [Path(s['bag']).name for s in summaries[::2]] == ['episode_0', 'episode_2']
     assert live.stdout.count('\n') == 3 and 'Traceback' not in live.stderr
     assert summaries[2]['t_s'] == json.loads((tmp_path / 'fresh.json').read_text())['t_s']
+    # where the wall went: the loop (first sample to end) inside the episode's wall
+    for s in summaries[::2]:
+        assert 0.0 < s['timing_s']['loop'] < s['wall_s'], s['timing_s']
+    assert 'boundary' in summaries[2]['timing_s']
     first = recorded_streams(tmp_path / 'live' / 'episode_0', STREAMS)
     second = recorded_streams(tmp_path / 'live' / 'episode_2', STREAMS)
     again = recorded_streams(tmp_path / 'fresh', STREAMS)

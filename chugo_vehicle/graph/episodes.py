@@ -290,8 +290,10 @@ class EpisodeGraph:
                    'rejected_commands', 'profile', 'wheel_mu', 'steps')}}
         out['alpha_error'] = driver.alpha_error_summary()
         # where a live episode's wall time goes: the boundary before it, from the reset to
-        # its first sample, the drain after its end
+        # its first sample, the loop from that sample to the end status, the drain after it
         out['timing_s'] = {'drain': round(time.monotonic() - ended, 3)}
+        if driver.first_sample_at is not None:
+            out['timing_s']['loop'] = round(ended - driver.first_sample_at, 3)
         if self.crossed is not None:
             out['timing_s']['boundary'] = round(self.crossed[0], 3)
             if driver.first_sample_at is not None:
