@@ -14,7 +14,9 @@ the evaluation's (seeds 10-17; slope heights 0.07 / 0.09 m at the ``climbing`` p
    ``mu3`` (μ̂ three times the floor's μs: no cap ever binds, i.e. proposed),
    ``hold`` (the allocation's cap counts as a saturation for the PID's conditional
    integration: a capped wheel's integrator holds while its error pushes outwards),
-   ``hold_braking`` (the same, only for wheels braking against the set's push).
+   ``hold_braking`` (the same, only for wheels braking against the set's push),
+   ``load_split`` (slope only: every set's pushes replaced by the load-proportional split
+   ``p_i = N̂_i·(λ₁ + λ₂·y_i)`` that keeps the set's push and yaw moment, the caps after).
 
     .venv/bin/python bench/traction_slope.py [--part caps pushes variants] [--out FILE]
 
@@ -81,10 +83,30 @@ def _patch_hold(braking_only: bool):
         setattr(pid.ControlStep, 'step', saved[1])
 
 
+def _patch_load_split():
+    """Replace every set's pushes by the load-proportional split (restored by the caller)."""
+    saved = allocation.TorqueAllocator._redistribute
+
+    def split(push, limit, loads, y):
+        w = np.maximum(loads, 1e-9)
+        a = np.vstack([np.ones_like(y), y])
+        try:
+            lam = np.linalg.solve((a * w) @ a.T, a @ push)
+        except np.linalg.LinAlgError:
+            return saved(push, limit, loads, y)
+        p = w * (a.T @ lam)
+        return p if np.all(np.abs(p) <= limit) else saved(push, limit, loads, y)
+
+    allocation.TorqueAllocator._redistribute = staticmethod(split)
+    return lambda: setattr(allocation.TorqueAllocator, '_redistribute', staticmethod(saved))
+
+
 def _run(scenario, controller, profile, seed, height, variant='as shipped'):
     extra = []
     restore = None
-    if variant == 'mu3':
+    if variant == 'load_split':
+        restore = _patch_load_split()
+    elif variant == 'mu3':
         extra = ['--traction-mu', repr(3.0 * FLOOR_MU[profile])]
     elif variant in ('hold', 'hold_braking'):
         restore = _patch_hold(variant == 'hold_braking')
@@ -164,11 +186,11 @@ def part_pushes() -> dict:
 def part_variants() -> list:
     """Outcomes, slip and disturbance of the modes and the prototypes on tuning plants."""
     cases = [('proposed', 'as shipped'), ('traction', 'as shipped'), ('traction', 'mu3'),
-             ('traction', 'hold'), ('traction', 'hold_braking')]
+             ('traction', 'hold'), ('traction', 'hold_braking'), ('traction', 'load_split')]
     rows = []
     for scenario, plants in PLANTS.items():
         for controller, variant in cases:
-            if scenario == 'step' and variant == 'mu3':
+            if scenario == 'step' and variant in ('mu3', 'load_split'):
                 continue
             for profile, height in plants:
                 runs = [_run(scenario, controller, profile, s, height, variant) for s in SEEDS]
