@@ -16,7 +16,8 @@ replaced in the core engine's estimator stage — every other change since is bi
 ``previous`` without the rear-link anchor of the front axle's record (``PREVIOUS``, the
 estimator of 2026-12-16); ``anchor`` with it but without the reversal hysteresis
 (``reverse_m`` 0, the estimator of the morning of 2026-12-19); ``after`` runs the estimator
-and config/controller.yaml as they are.
+and config/controller.yaml as they are; ``chord`` is ``after`` with the middle group's
+adaptive chord switched on (``CHORD``; a candidate, off by default).
 
 Settings are chosen on other obstacle heights and seeds than the evaluation's (``--heights``,
 ``--seed-start``, e.g. ``--heights 0.06 0.12 --seed-start 10 --seeds 3 --out …``); the
@@ -52,7 +53,11 @@ BEFORE = {'front_average': 1, 'corner_rad': 0.0, 'front_live': False, 'front_alp
 PREVIOUS = {'rear_anchor': 0.0, 'reverse_m': 0.0}
 #: ... and the one with the anchor (2026-12-19), before the reversal hysteresis.
 ANCHOR = {'reverse_m': 0.0}
-VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'anchor': ANCHOR, 'after': {}}
+#: A candidate, off by default: the middle group's adaptive chord (2026-12-20,
+#: docs/estimator.md "The adaptive chord"), chosen on the tuning plants.
+CHORD = {'straight_middle_m': 0.1, 'straight_tol_m': 0.001}
+VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'anchor': ANCHOR, 'after': {},
+            'chord': CHORD}
 #: A jump of the true α: this much between two samples [rad] ...
 JUMP_RAD = math.radians(20.0)
 #: ... and the window around it left out of the "outside jumps" RMS [s].

@@ -256,3 +256,57 @@ def test_reversal_hysteresis_still_follows_a_real_reversal(prototype):
 def test_bad_reverse_m_raises_the_package_error(prototype, value):
     with pytest.raises(ChugoError, match='reverse_m'):
         ConfigurationEstimator(prototype, EstimatorSettings(reverse_m=value))
+
+
+def test_trail_line_fit_reads_a_straight_stretch_and_sees_a_bend():
+    from chugo_vehicle.core.trail import Trail
+    s = np.arange(0.0, 0.3, 0.003)
+    for phi in (0.0, math.radians(45.0), math.pi / 2, math.pi):
+        trail = Trail(np.stack([s * math.cos(phi), s * math.sin(phi)], axis=-1))
+        got, rms = trail.line_fit(0.05, 0.2)
+        assert math.isclose(math.remainder(got - phi, 2 * math.pi), 0.0, abs_tol=1e-9)
+        assert rms < 1e-12
+    # Floor, then a 45° ramp from x = 0.15 m: a fit across the corner is not straight.
+    x = np.arange(0.0, 0.3, 0.003)
+    trail = Trail(np.stack([x, np.maximum(x - 0.15, 0.0)], axis=-1))
+    assert trail.line_fit(0.0, 0.14)[1] < 1e-12
+    assert trail.line_fit(0.05, 0.2)[1] > 0.003
+    # The axle's position past the last point joins the fit.
+    phi, _ = trail.line_fit(trail.length - 0.01, trail.length, end=(0.31, 0.16))
+    assert math.isclose(phi, math.radians(45.0), abs_tol=1e-9)
+
+
+@pytest.mark.parametrize('settings', [{'straight_middle_m': -0.1},
+                                      {'straight_front_m': math.nan},
+                                      {'straight_tol_m': -0.001}, {'straight_steps': 0},
+                                      {'straight_steps': 1.5}])
+def test_bad_straight_chord_settings_raise(prototype, settings):
+    with pytest.raises(ChugoError):
+        ConfigurationEstimator(prototype, EstimatorSettings(**settings))
+
+
+#: The adaptive chord as bench/estimator_accuracy.py's "chord" variant sets it.
+CHORD = {'straight_middle_m': 0.1, 'straight_tol_m': 0.001}
+
+
+def test_adaptive_chord_thins_the_middle_groups_noise_where_the_trail_is_straight(prototype):
+    # Sensor noise only (3 mrad, the bridge's filter): a 20 mm chord reads the trail's
+    # ≈ 1 mm height noise as degrees; a line over up to 100 mm where the trail is straight
+    # reads a fraction of it. Measured middle RMS over four draws: 2.3–2.9° → 1.6–1.9°.
+    for seed in range(4):
+        fixed = _run(prototype, 'slope', noise=0.003, tau=0.02, seed=seed,
+                     straight_middle_m=0.0)[0]
+        adaptive = _run(prototype, 'slope', noise=0.003, tau=0.02, seed=seed, **CHORD)[0]
+        rms_fixed = np.sqrt((fixed[:, 1] ** 2).mean())
+        rms_adaptive = np.sqrt((adaptive[:, 1] ** 2).mean())
+        assert rms_adaptive < 0.85 * rms_fixed, (seed, rms_adaptive, rms_fixed)
+
+
+@pytest.mark.parametrize('kind', ['step', 'slope'])
+def test_adaptive_chord_leaves_the_corners_to_the_chord(prototype, kind):
+    # Exact scenes: where the trail bends (the ramp's foot and top, the step face) no long
+    # fit is straight, so the middle group's error there is the chord's (and the corner
+    # rule's). Measured squared error (step / slope): middle −5 % / −7 %.
+    fixed = _run(prototype, kind, straight_middle_m=0.0)[0]
+    adaptive = _run(prototype, kind, **CHORD)[0]
+    assert (adaptive[:, 1] ** 2).sum() <= (fixed[:, 1] ** 2).sum()

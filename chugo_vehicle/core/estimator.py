@@ -73,6 +73,14 @@ class EstimatorSettings:
     front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
     rear_anchor: float = 0.25           # rear link's share in the front axle's anchor (0: off)
     reverse_m: float = 0.005            # backward travel that reverses the look-ahead (0: off)
+    # Adaptive chord: where the trail is straight, α is read from a line fitted over up to
+    # this much of it (per group; 0: off, the fixed chords above everywhere).
+    straight_rear_m: float = 0.0
+    straight_middle_m: float = 0.0
+    straight_front_m: float = 0.0
+    straight_tol_m: float = 0.001       # RMS distance from the fitted line that is straight
+    straight_steps: int = 3             # fit lengths tried, longest first, down to the chord
+    straight_agree_rad: float = 0.0     # ... and the fit within this of the chord (0: any)
 
     def validate(self) -> 'EstimatorSettings':
         """Return self if every setting is positive and finite, else raise ChugoError."""
@@ -94,12 +102,16 @@ class EstimatorSettings:
                              f'got {self.input_lag_s}')
         if self.search_steps < 1:
             raise ChugoError('estimator: search_steps must be >= 1')
+        if int(self.straight_steps) != self.straight_steps or self.straight_steps < 1:
+            raise ChugoError('estimator: straight_steps must be an integer >= 1')
         if int(self.front_average) != self.front_average or self.front_average < 1:
             raise ChugoError('estimator: front_average must be an integer >= 1')
         if int(self.front_alpha_average) != self.front_alpha_average or \
                 self.front_alpha_average < 0:
             raise ChugoError('estimator: front_alpha_average must be an integer >= 0')
-        for name in ('corner_rad', 'corner_margin_m', 'reverse_m'):
+        for name in ('corner_rad', 'corner_margin_m', 'reverse_m', 'straight_rear_m',
+                     'straight_middle_m', 'straight_front_m', 'straight_tol_m',
+                     'straight_agree_rad'):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ChugoError(f'estimator: {name} must be finite and >= 0, got {value}')
@@ -335,9 +347,13 @@ class ConfigurationEstimator:
         alpha_middle = self._corner_tangent(best, forward)
         if alpha_middle is None:
             alpha_middle = trail.tangent(best + lead, half)
+            alpha_middle = self._straight_tangent(best + lead, half, s.straight_middle_m,
+                                                  alpha_middle)
         alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward and s.corner_rear)
         if alpha_rear is None:
-            alpha_rear = trail.tangent(float(sigma_rear[0]) + lead * s.rear_lead, half)
+            at = float(sigma_rear[0]) + lead * s.rear_lead
+            alpha_rear = self._straight_tangent(at, half, s.straight_rear_m,
+                                                trail.tangent(at, half))
         _, sigma_front = trail.project(np.array([front]))
         if trail.length - float(sigma_front[0]) < s.front_chord_m:
             # Leading: the direction the front axle's trail has been growing in.
@@ -352,6 +368,8 @@ class ConfigurationEstimator:
             if s.corner_rad > 0.0 and forward and recent - older > s.corner_rad:
                 # A corner in the last chord: the newer half is the direction now.
                 alpha_front = recent
+            elif s.straight_front_m > s.front_chord_m and s.front_live:
+                alpha_front = self._straight_front(trail, front_now, alpha_front)
         else:
             alpha_front = trail.tangent(float(sigma_front[0]), half)
         bound = s.max_alpha_rad
@@ -380,6 +398,57 @@ class ConfigurationEstimator:
             self._forward = not self._forward
             self._excursion_m = 0.0
         return self._forward
+
+    def _straight_tangent(self, centre: float, half: float, longest: float,
+                          chord: float) -> float:
+        """Return the direction of the longest straight stretch of trail around a chord.
+
+        The chord is ``centre ± half``. It is lengthened on both sides to fits of
+        ``longest`` down to just over the chord (``straight_steps`` lengths), and the first fit
+        whose RMS distance from its line is within ``straight_tol_m`` gives the direction:
+        ≈ 1 mm of height noise on the trail reads as ≈ 3° through a 20 mm chord, a tenth
+        of that through a 100 mm line, and where the trail bends (a corner or an edge in the
+        window) no fit passes and ``chord``, the chord's own direction, is returned (also
+        when ``longest`` does not exceed the chord: off). With ``straight_agree_rad`` a fit
+        must also lie within that of the chord (a gentle bend, as round an edge, can pass
+        the RMS test while the fit's direction lags the chord's).
+        """
+        s = self.settings
+        extra = 0.5 * longest - half
+        if extra <= 0.0:
+            return chord
+        n = s.straight_steps
+        trail = self._trail
+        for k in range(n, 0, -1):
+            e = extra * k / n
+            phi, rms = trail.line_fit(centre - half - e, centre + half + e)
+            if rms <= s.straight_tol_m and self._agrees(phi, chord):
+                return phi
+        return chord
+
+    def _agrees(self, phi: float, chord: float) -> bool:
+        agree = self.settings.straight_agree_rad
+        return agree <= 0.0 or abs(phi - chord) <= agree
+
+    def _straight_front(self, trail, front, chord: float) -> float:
+        """Return the front axle's direction of travel from its straight recent path.
+
+        As :meth:`_straight_tangent`, for the path that ends at the front axle's position now:
+        fits over the last ``straight_front_m`` down to just over ``front_chord_m``, else
+        ``chord`` (the front chord's direction).
+        """
+        s = self.settings
+        fx, fz = front
+        lx, lz = trail.last()
+        reach = trail.length + math.hypot(fx - lx, fz - lz)
+        n = s.straight_steps
+        extra = s.straight_front_m - s.front_chord_m
+        for k in range(n, 0, -1):
+            phi, rms = trail.line_fit(reach - s.front_chord_m - extra * k / n, trail.length,
+                                      end=front)
+            if rms <= s.straight_tol_m and self._agrees(phi, chord):
+                return phi
+        return chord
 
     @staticmethod
     def _front_chords(trail, front, chord: float) -> tuple[float, float, float]:

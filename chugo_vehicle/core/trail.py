@@ -180,6 +180,38 @@ class Trail:
         bx, bz = self.at_xz(hi)
         return math.atan2(bz - az, bx - ax)
 
+    def line_fit(self, lo: float, hi: float, end=None) -> tuple[float, float]:
+        """Return (direction [rad], RMS distance [m]) of the line fitted to the trail on [lo, hi].
+
+        The points are the trail's between arc lengths ``lo`` and ``hi`` (both clamped to the
+        trail), the two interpolated end points, and ``end`` (x, z) if given — the front
+        axle's position now, past the last recorded point. The line is the total-least-squares
+        one (the principal axis of the points, so a step face fits as well as the floor); its
+        direction is the one from the first point towards the last, and the RMS is the points'
+        perpendicular distance from it: the trail's height noise where the trail is straight,
+        more where it bends.
+        """
+        lo = min(max(lo, 0.0), self._length)
+        hi = min(max(hi, lo), self._length)
+        i = int(self.arc.searchsorted(lo, 'right'))
+        j = int(self.arc.searchsorted(hi, 'left'))
+        ax, az = self.at_xz(lo)
+        bx, bz = self.at_xz(hi)
+        xs = [ax, *self._px[i:j].tolist(), bx]
+        zs = [az, *self._pz[i:j].tolist(), bz]
+        if end is not None:
+            xs.append(float(end[0]))
+            zs.append(float(end[1]))
+        x, z = np.array(xs), np.array(zs)
+        dx, dz = x - x.mean(), z - z.mean()
+        sxx, szz, sxz = float(dx @ dx), float(dz @ dz), float(dx @ dz)
+        phi = 0.5 * math.atan2(2.0 * sxz, sxx - szz)
+        if (x[-1] - x[0]) * math.cos(phi) + (z[-1] - z[0]) * math.sin(phi) < 0.0:
+            phi = phi + math.pi if phi <= 0.0 else phi - math.pi
+        # The smaller eigenvalue of the scatter matrix: the squared distances' sum.
+        spread = 0.5 * (sxx + szz) - math.hypot(0.5 * (sxx - szz), sxz)
+        return phi, math.sqrt(max(spread, 0.0) / len(x))
+
     def project(self, points: np.ndarray, sigma_max: float | None = None):
         """Return (distance, arc length) of the nearest trail point for each of ``points``."""
         pts = points if points.ndim == 2 else np.atleast_2d(points)
