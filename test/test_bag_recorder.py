@@ -276,6 +276,12 @@ def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, no
         clock = probe.publisher(Clock, 'clock')
         wheels = probe.publisher(JointState, 'wheel_states')
         assert probe.wait_for_subscribers(['clock', 'wheel_states']), recorder.stop()
+        # one acknowledged sample each first: a writer can match the reader before the
+        # reader matches it, and a first sample then comes only with the writer's repair
+        clock.publish(Clock(clock=Time(sec=0)))
+        wheels.publish(JointState(name=['wheel_1'], position=[0.0]))
+        assert clock.wait_for_all_acked(Duration(seconds=10))
+        assert wheels.wait_for_all_acked(Duration(seconds=10))
         for k in range(1, ticks + 1):
             clock.publish(Clock(clock=Time(sec=k)))
             time.sleep(0.003)
@@ -291,6 +297,7 @@ def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, no
     second = 1_000_000_000
     logged = [(round(deserialize_message(m.data, JointState).position[0]), m.log_time_ns)
               for m in open_bag(output).messages() if m.topic == '/wheel_states']
+    logged = [(k, log) for k, log in logged if k >= 1]       # without the warm-up sample
     assert [k for k, _ in logged] == list(range(1, ticks + 1))
     late = [(k, log) for k, log in logged if log != k * second]
     assert all(log == (k - 1) * second for k, log in late), late

@@ -171,6 +171,10 @@ def test_a_fresh_part_restarts_sim_time(tmp_path, ros_context, node_process):
 
         def at(t_s):
             clock.publish(Clock(clock=Time(sec=t_s)))
+            # acknowledged = received: a writer can match the reader before the reader
+            # matches it, and the tick would then come only with the writer's repair, after
+            # the sample below (seen once in CI: the t = 5 s sample logged at 0)
+            assert clock.wait_for_all_acked(Duration(seconds=10))
             probe.spin(0.2)
             wheels.publish(JointState(name=['wheel_1'], position=[float(t_s)]))
             assert wheels.wait_for_all_acked(Duration(seconds=10))
