@@ -38,14 +38,13 @@ from chugo_vehicle.core.vehicle import load_vehicle
 from chugo_vehicle.eval import episode, stages
 from chugo_vehicle.eval.episode import EpisodeSpec
 from chugo_vehicle.paths import config_path
+from chugo_vehicle.sim.config import load_sim_config
 
 OUT = Path(__file__).resolve().parent / 'results' / 'traction_slope.json'
 SEEDS = range(10, 18)
 PLANTS = {'slope': [('climbing', 0.07), ('climbing', 0.09), ('calibrated', 0.06)],
           'step': [('climbing', 0.07), ('climbing', 0.08), ('climbing', 0.09),
                    ('calibrated', 0.06), ('calibrated', 0.07)]}
-#: floor μs of the profiles (config/sim.yaml), for the mu3 prototype's μ̂
-FLOOR_MU = {'climbing': 1.2, 'calibrated': 1.19}
 VEHICLE = load_vehicle(config_path('vehicle.yaml'))
 #: push along +x of each wheel's torque (sign · drive_x); 0 for the lateral wheels
 PUSH = np.array([w.sign * np.sign(w.drive[0]) if w.drives_x else 0.0 for w in VEHICLE.wheels])
@@ -79,8 +78,10 @@ def _patch_hold(braking_only: bool):
         return saved[1](self, t, reference, omega, hold)
 
     pid.WheelPid.update, pid.ControlStep.step = update, step
-    return lambda: setattr(pid.WheelPid, 'update', saved[0]) or \
-        setattr(pid.ControlStep, 'step', saved[1])
+
+    def restore():
+        pid.WheelPid.update, pid.ControlStep.step = saved
+    return restore
 
 
 def _patch_load_split():
@@ -98,7 +99,10 @@ def _patch_load_split():
         return p if np.all(np.abs(p) <= limit) else saved(push, limit, loads, y)
 
     allocation.TorqueAllocator._redistribute = staticmethod(split)
-    return lambda: setattr(allocation.TorqueAllocator, '_redistribute', staticmethod(saved))
+
+    def restore():
+        allocation.TorqueAllocator._redistribute = staticmethod(saved)
+    return restore
 
 
 def _run(scenario, controller, profile, seed, height, variant='as shipped'):
@@ -106,8 +110,9 @@ def _run(scenario, controller, profile, seed, height, variant='as shipped'):
     restore = None
     if variant == 'load_split':
         restore = _patch_load_split()
-    elif variant == 'mu3':
-        extra = ['--traction-mu', repr(3.0 * FLOOR_MU[profile])]
+    elif variant == 'mu3':      # the floor's μs as chugo run would assume it, times 3
+        floor = load_sim_config(profile=profile).wheel_mu_static
+        extra = ['--traction-mu', repr(3.0 * floor)]
     elif variant in ('hold', 'hold_braking'):
         restore = _patch_hold(variant == 'hold_braking')
     argv = episode.run_argv
