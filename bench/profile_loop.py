@@ -85,7 +85,10 @@ def group_of(stack: list) -> str:
         return None
     # The entry point's frames (script, main(), run_node) hold every sample: not a group.
     entry = ('main (', 'run_node (', 'run_nodes (', '<module> (')
-    stack = [f for f in stack if not f.startswith(entry) or '_find_and_load' in f]
+    # The control stack's in-process delivery (nodes/_intra.py) calls the next node's
+    # callback from inside ``publish``: its frames are hand-overs, not publishing.
+    stack = [f for f in stack if (not f.startswith(entry) or '_find_and_load' in f)
+             and 'nodes/_intra.py' not in f]
     for name, keys in GROUPS:
         if any(k in frame for frame in stack for k in keys):
             return name

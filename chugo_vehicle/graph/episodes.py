@@ -200,7 +200,11 @@ class EpisodeGraph:
         self.stop_request = stop
         self.driver = None
         self.recording = False   # a recorder runs (and switches bags at the boundaries)
-        self.listeners = 2       # body_estimator and traction_controller on wheel_states
+        # DDS readers of wheel_states in the control nodes: body_estimator and
+        # traction_controller, or the one shared subscription of an in-process control stack
+        self.wheel_readers = 2
+        self.in_process = False  # a control stack whose internal topics never touch DDS
+        self.recorders = 0       # 1 while a recorder runs: it reads what the simulator writes
         self.started = time.monotonic()
         self.crossed = None      # (wall s of the last boundary, monotonic time it ended)
 
@@ -219,6 +223,10 @@ class EpisodeGraph:
                                   answers=episode.bag is not None and
                                   args.interface == 'native')
         if getattr(args, 'control_stack', False):     # the four nodes in one process
+            from chugo_vehicle.nodes.control_stack import in_process
+            self.in_process = in_process()
+            if self.in_process:      # ros2_control: the bridge writes wheel_states in-process
+                self.wheel_readers = 0 if args.interface == 'ros2_control' else 1
             self.supervisor.start('control_stack', stack_argv(args))
         else:
             for name in CONTROL_NODES:
@@ -231,18 +239,18 @@ class EpisodeGraph:
                 self.supervisor.start('bag_recorder', ['--ros-args', '-p', 'use_sim_time:=true',
                                                        '-p', f'output:={episode.bag}'])
                 self.recording = True
-                self.listeners += 1     # nothing the simulator publishes may go unrecorded
+                self.recorders = 1      # nothing the simulator publishes may go unrecorded
         self.wait_for_graph()
         ros2_control = args.interface == 'ros2_control'
-        n = self.listeners
+        n, rec = self.wheel_readers + self.recorders, self.recorders
         # analog_inputs: the sensor bridge and the recorder, so that no run starts before
         # both are matched; sim/odom and ground truth: this run's driver
         # a recorded graph keeps the simulator up after the end (stopped after the recorder),
         # so its writers can still repeat samples the recorder lacks
         self.supervisor.start('vehicle_sim', sim_argv(first, live or self.recording) + [
             '-p', f'min_subscribers:={1 if ros2_control else n}',
-            '-p', f'min_analog_subscribers:={1 if ros2_control else n - 1}',
-            '-p', f'min_truth_subscribers:={n - 1}'])
+            '-p', f'min_analog_subscribers:={1 if ros2_control else 1 + rec}',
+            '-p', f'min_truth_subscribers:={1 + rec}'])
         return self.recording
 
     def wait_for_graph(self, settle_s: float = 0.5) -> None:
@@ -250,20 +258,24 @@ class EpisodeGraph:
 
         ``settle_s``: spin that long after, so new endpoints are matched both ways.
         """
-        driver, n = self.driver, self.listeners
+        driver, rec = self.driver, self.recorders
+        n = self.wheel_readers + rec
         # what the simulator publishes: read by the bridge (and the recorder) natively, by
         # the bridge alone in ros2_control mode (which republishes wheel_states)
         raw_topic = 'joint_states' if self.args.interface == 'ros2_control' else 'analog_inputs'
         # the control nodes' outputs exist before sample 0: the recorder must read them all
         # (it subscribes once it sees a topic's publisher), or their first samples go unrecorded
         recorded = CONTROL_OUTPUTS if self.recording else ()
+        # the stack builds all four nodes before its shared wheel_states reader: that reader
+        # matched, the internal readers (direct calls, no DDS endpoints) are there too
+        internal = 0 if self.in_process else 1
         wait_until(lambda: driver.subscribers('wheel_states') >= n
                    and driver.subscribers(raw_topic) >= 1
-                   and driver.subscribers('body_configuration') >= 1
-                   and driver.subscribers('wheel_references') >= 1
+                   and driver.subscribers('body_configuration') >= internal
+                   and driver.subscribers('wheel_references') >= internal
                    # matched TwistStamped readers: the reference generator, and the
                    # recorder once it has switched from the contract's Twist to ours
-                   and (self.args.no_cmd_vel or driver.cmd_matched() >= n - 1)
+                   and (self.args.no_cmd_vel or driver.cmd_matched() >= 1 + rec)
                    and all(driver.reads('bag_recorder', t) for t in recorded),
                    driver, self.supervisor, 30.0, 'the control nodes did not come up')
         driver.spin(settle_s)

@@ -52,7 +52,7 @@ def run_node(node_factory, args=None, executor_factory=None) -> int:
     return run_nodes([node_factory], args=args, executor_factory=executor_factory)
 
 
-def run_nodes(node_factories, args=None, executor_factory=None) -> int:
+def run_nodes(node_factories, args=None, executor_factory=None, connect=None) -> int:
     """Init rclpy, build the nodes, spin them on one executor, shut down cleanly.
 
     rclpy's own signal handlers are replaced by ones that only ask the spin loop to stop, so
@@ -94,6 +94,8 @@ def run_nodes(node_factories, args=None, executor_factory=None) -> int:
     try:
         for factory in node_factories:
             nodes.append(factory())
+        if connect is not None:
+            connect(nodes)
         if executor_factory is None:
             executor = default_executor(all(n.get_name() in EVENTS_EXECUTOR_NODES for n in nodes))
         else:

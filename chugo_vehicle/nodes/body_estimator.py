@@ -28,6 +28,7 @@ from chugo_vehicle.nodes._common import (CONTROL_QOS, declare_all, Diagnostics,
                                          float_array, load_vehicle_param, named_values,
                                          offer_reset, OK, on_parameter_change, PUBLISH_QOS,
                                          stamp_to_s, WARN)
+from chugo_vehicle.nodes._intra import header_copy
 from chugo_vehicle.nodes._main import run_node
 
 #: Samples kept per input stream while waiting for the other two of the same stamp.
@@ -145,7 +146,7 @@ class BodyEstimator(Node):
         except ChugoError as exc:
             self.diag.drop('bad_wheel_states', str(exc))
             return
-        self._wheels.append((t, omega, msg.header))
+        self._wheels.append((t, omega, header_copy(msg.header)))   # kept: a copy (_intra)
         self._try_update()
 
     # ---------------------------------------------------------------- update

@@ -23,6 +23,7 @@ computes each sample with the same command.
 from __future__ import annotations
 
 from collections import deque
+import copy
 import math
 import time
 
@@ -192,7 +193,10 @@ class ReferenceGenerator(Node):
             self.diag.count('cmd_vel_late')
             self._release()
         if self._must_wait(msg):
-            self._held = (msg, oracle, time.monotonic() + self.settings.cmd_wait_s)
+            # Held beyond this callback: a copy (in control_stack the message is the
+            # estimator's own object, refilled with its next sample; nodes/_intra.py).
+            self._held = (copy.deepcopy(msg), oracle,
+                          time.monotonic() + self.settings.cmd_wait_s)
             self._hold_timer.reset()
             return
         self._compute(msg, oracle)

@@ -59,6 +59,7 @@ from chugo_vehicle.nodes._common import (admit_sample, CONTROL_QOS, declare_all,
                                          offer_reset, OK, on_parameter_change, PUBLISH_QOS,
                                          stamp_to_ns,
                                          stamp_to_s, steady_clock, WARN)
+from chugo_vehicle.nodes._intra import header_copy
 from chugo_vehicle.nodes._main import run_node
 
 
@@ -220,7 +221,9 @@ class TractionController(Node):
                 self._reference_ready(t, prev):
             self._answer(t, omega, msg.header)
         else:
-            self._pending = PendingSample(t, omega, msg.header,
+            # The header is copied: in control_stack the message is the publisher's own
+            # object, refilled with the next sample (nodes/_intra.py).
+            self._pending = PendingSample(t, omega, header_copy(msg.header),
                                           time.monotonic() + self.settings.reference_wait_s,
                                           prev)
             self._wait_timer.reset()
