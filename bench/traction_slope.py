@@ -105,6 +105,20 @@ def _patch_load_split():
     return restore
 
 
+def _patch_sharing(share: float):
+    """Run the traction mode with ``integral_sharing`` = ``share`` (restored by the caller)."""
+    saved = stages.allocate_traction
+
+    def allocate(allocator, wheel_pid, raw, loads, angles, torque_max_nm, _share):
+        return saved(allocator, wheel_pid, raw, loads, angles, torque_max_nm, share)
+
+    stages.allocate_traction = allocate
+
+    def restore():
+        stages.allocate_traction = saved
+    return restore
+
+
 def _run(scenario, controller, profile, seed, height, variant='as shipped'):
     extra = []
     restore = None
@@ -115,6 +129,8 @@ def _run(scenario, controller, profile, seed, height, variant='as shipped'):
         extra = ['--traction-mu', repr(3.0 * floor)]
     elif variant in ('hold', 'hold_braking'):
         restore = _patch_hold(variant == 'hold_braking')
+    elif variant.startswith('share_'):       # share_<integral_sharing>
+        restore = _patch_sharing(float(variant[len('share_'):]))
     argv = episode.run_argv
     episode.run_argv = lambda spec: argv(spec) + extra
     try:

@@ -151,3 +151,74 @@ def test_with_estimated_loads_over_random_configurations(q, tau):
         limit = 0.4 * loads * PROTOTYPE.wheel_radius_m
         assert np.all(np.abs(result.torque_nm[X_WHEELS]) <= limit[X_WHEELS] + 1e-6)
         np.testing.assert_array_equal(result.torque_nm[LATERAL], np.asarray(tau)[LATERAL])
+
+
+def _set_sums(allocator, integral, alpha):
+    """Return (Σ push, Σ y·push) of each tangent set of an integral-torque vector."""
+    push = allocator._sign * allocator._x_dir * np.asarray(integral)
+    return [(push[m].sum(), (Y[m] * push[m]).sum()) for m in allocator.tangent_sets(alpha)]
+
+
+def test_shared_integrals_keep_each_sets_push_and_moment_and_follow_the_load(prototype):
+    """Share 1 on flat floor: the x integrals become load-proportional (moment kept)."""
+    allocator = TorqueAllocator(prototype, 0.4)
+    integral = np.array([1.5, 0.3, -0.4, 2.0, 0.1, -0.2, -0.9])
+    loads = np.array([20.0, 15.0, 30.0, 10.0, 25.0, 15.0, 18.0])
+    alpha = np.zeros(7)
+    out = allocator.share_integrals(integral, loads, alpha, 1.0)
+    np.testing.assert_allclose(_set_sums(allocator, out, alpha),
+                               _set_sums(allocator, integral, alpha), atol=1e-12)
+    np.testing.assert_array_equal(out[LATERAL], integral[LATERAL])
+    push = allocator._sign * allocator._x_dir * out
+    a = np.vstack([np.ones(len(X_WHEELS)), Y[X_WHEELS]])
+    lam, *_ = np.linalg.lstsq(a.T * loads[X_WHEELS, None], push[X_WHEELS], rcond=None)
+    np.testing.assert_allclose(push[X_WHEELS], loads[X_WHEELS] * (a.T @ lam), atol=1e-12)
+    # a share moves that fraction of the way; 0 and a face leave everything alone
+    half = allocator.share_integrals(integral, loads, alpha, 0.5)
+    np.testing.assert_allclose(half, 0.5 * (integral + out), atol=1e-12)
+    np.testing.assert_array_equal(allocator.share_integrals(integral, loads, alpha, 0.0),
+                                  integral)
+    face = np.where(np.arange(7) >= 4, np.radians(80.0), 0.0)
+    np.testing.assert_array_equal(allocator.share_integrals(integral, loads, face, 1.0),
+                                  integral)
+    with pytest.raises(ChugoError):
+        allocator.share_integrals(integral, loads, alpha, 1.5)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-10.0, 10.0), min_size=7, max_size=7),
+       st.lists(load, min_size=7, max_size=7), st.lists(angle, min_size=7, max_size=7),
+       st.floats(0.0, 1.0))
+def test_shared_integrals_are_finite_and_keep_every_sets_sums(integral, loads, alpha, share):
+    """Random integrals, loads (NaN, negative), angles, shares: finite, sums kept."""
+    allocator = TorqueAllocator(PROTOTYPE, 0.4)
+    out = allocator.share_integrals(integral, loads, alpha, share)
+    assert np.all(np.isfinite(out))
+    np.testing.assert_array_equal(out[LATERAL], np.asarray(integral)[LATERAL])
+    np.testing.assert_allclose(_set_sums(allocator, out, np.asarray(alpha)),
+                               _set_sums(allocator, integral, np.asarray(alpha)), atol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.tuples(st.floats(-0.7, 0.7), st.floats(-1.0, 1.0), angle, angle, angle),
+       st.lists(st.floats(-5.0, 5.0), min_size=7, max_size=7),
+       st.lists(st.floats(-5.0, 5.0), min_size=7, max_size=7), st.floats(0.0, 1.0))
+def test_the_traction_step_moves_raw_torques_with_the_integrals(q, ref, omega, share):
+    """allocate_traction: the PID's integrals and the raw torques change alike; |τ| ≤ τmax."""
+    from chugo_vehicle.core.allocation import allocate_traction
+    from chugo_vehicle.core.pid import PidGains, WheelPid
+    wheel_pid = WheelPid(7, PidGains(kp=0.3, ki=3.0, kd=0.0, torque_max_nm=TAU_MAX))
+    for _ in range(3):
+        raw = wheel_pid.update(ref, omega, 0.01).raw_torque_nm
+    estimate = LoadModel(PROTOTYPE).estimate(BodyConfiguration(*q))
+    allocator = TorqueAllocator(PROTOTYPE, 0.4)
+    before = wheel_pid.integral_torque_nm
+    expected = allocator.share_integrals(before, estimate.wheel_n, estimate.wheel_alpha, share)
+    result = allocate_traction(allocator, wheel_pid, raw, estimate.wheel_n,
+                               estimate.wheel_alpha, TAU_MAX, share)
+    np.testing.assert_allclose(wheel_pid.integral_torque_nm,
+                               np.clip(expected, -TAU_MAX, TAU_MAX), atol=1e-12)
+    reference = allocator.allocate(raw + wheel_pid.integral_torque_nm - before,
+                                   estimate.wheel_n, TAU_MAX, estimate.wheel_alpha)
+    np.testing.assert_allclose(result.torque_nm, reference.torque_nm, atol=1e-12)
+    assert np.all(np.isfinite(result.torque_nm)) and np.all(np.abs(result.torque_nm) <= TAU_MAX)

@@ -23,6 +23,11 @@ more spins, a heavily loaded one keeps headroom. The rule (``docs/traction.md`` 
    and a cap below their true limit (N̂ is 10–30 N off there) takes lift away, while torque
    above it only spins a wheel that slips already.
 5. Eq. (19)'s common saturation c = min(τmax/|τ_i|) is applied last, in every case.
+
+Before that, :meth:`TorqueAllocator.share_integrals` moves the integral terms of each tangent
+set toward their load-proportional split (same set push, same yaw moment): per-wheel
+integrators on wheels the ground ties together otherwise wind against each other into an
+internal force that the caps then make larger (docs/traction.md §6–7).
 """
 from __future__ import annotations
 
@@ -38,6 +43,9 @@ from chugo_vehicle.core.vehicle import VehicleDescription
 
 #: Default μ̂: Table I's static friction (the ``paper`` profile).
 DEFAULT_TRACTION_MU = 0.4
+#: Default share of :meth:`TorqueAllocator.share_integrals` per control step (chosen on the
+#: tuning plants, ``bench/traction_slope.py --part sharing``; docs/traction.md §7).
+DEFAULT_INTEGRAL_SHARING = 0.05
 #: Groups whose contact angles differ by at most this share a tangent set [rad]: a force
 #: moved between tangents δ apart turns by δ, a side force of ≤ 17 % of the moved force.
 TANGENT_TOLERANCE_RAD = math.radians(10.0)
@@ -129,6 +137,56 @@ class TorqueAllocator:
         return AllocationResult(torque_nm=saturated, c=c, feasible=feasible,
                                 moved_nm=float(np.sum(np.abs(allocated - tau))))
 
+    def share_integrals(self, integral_nm: Sequence[float], wheel_loads_n: Sequence[float],
+                        contact_angles_rad: Sequence[float], share: float) -> np.ndarray:
+        """Return the integral torques moved ``share`` of the way to each set's split.
+
+        For every tangent set of three or more x wheels (two: the split that keeps both sums
+        is the pushes themselves), the integral pushes ``I_i`` are replaced by
+        ``I_i + share·(N̂_i·(λ₁ + λ₂·y_i) − I_i)``, λ chosen so that the set's Σ I and
+        Σ y·I are kept: the part of the integrators that pushes wheels against each other
+        decays by ``1 − share`` per control step, the part that moves the body stays.
+        Lateral wheels, sets whose loaded wheels cannot carry both sums (unloaded, or one
+        loaded wheel) and every wheel while a group stands at a face
+        (:data:`FACE_ANGLE_RAD`, as :meth:`allocate`) keep their integrals.
+
+        :param integral_nm: ki·∫e of every wheel [N·m] (:attr:`WheelPid.integral_torque_nm`).
+        :param wheel_loads_n: N̂_i [N]; non-finite or negative entries count as 0.
+        :param contact_angles_rad: α of each wheel's group [rad]; non-finite count as 0.
+        :param share: fraction in [0, 1] moved per call.
+        """
+        integral = np.asarray(integral_nm, dtype=float)
+        loads = np.asarray(wheel_loads_n, dtype=float)
+        alpha = np.asarray(contact_angles_rad, dtype=float)
+        if integral.shape != (self.n,) or loads.shape != (self.n,) or \
+                alpha.shape != (self.n,) or not np.all(np.isfinite(integral)):
+            raise ChugoError(f'allocation: expected {self.n} finite integral torques, loads '
+                             'and angles')
+        if not 0.0 <= share <= 1.0:
+            raise ChugoError(f'allocation: integral share must be in [0, 1], got {share}')
+        loads = np.where(np.isfinite(loads) & (loads > 0.0), np.minimum(loads, 1e9), 0.0)
+        alpha = np.where(np.isfinite(alpha), alpha, 0.0)
+        if share == 0.0 or np.any(alpha[self._x_wheels] >= FACE_ANGLE_RAD):
+            return integral.copy()
+        direction = self._sign * self._x_dir
+        push = direction * integral
+        out = push.copy()
+        for members in self.tangent_sets(alpha):
+            if len(members) < 3 or loads[members].sum() <= 0.0:
+                continue
+            w, y = np.maximum(loads[members], 1e-9), self._y[members]
+            a = np.vstack([np.ones_like(y), y])           # rows: Σ I, Σ y·I
+            target = a @ push[members]
+            lam, *_ = np.linalg.lstsq((a * w) @ a.T, target, rcond=None)
+            split = w * (a.T @ lam)
+            scale = max(1.0, float(np.max(np.abs(push[members]))))
+            if not np.all(np.isfinite(split)) or \
+                    float(np.max(np.abs(a @ split - target))) > 1e-9 * scale:
+                continue        # the loaded wheels cannot carry both sums: leave the set
+            out[members] += share * (split - push[members])
+        shared = direction * out
+        return shared if np.all(np.isfinite(shared)) else integral.copy()
+
     def tangent_sets(self, alpha: np.ndarray) -> list:
         """Return the x-driving wheels split by their grounds' tangent (index arrays)."""
         idx = self._x_wheels
@@ -176,6 +234,24 @@ class TorqueAllocator:
                 np.any(np.abs(q) > limit * (1.0 + 1e-9) + 1e-12):
             return None
         return np.clip(q, -limit, limit)
+
+
+def allocate_traction(allocator: TorqueAllocator, pid, raw: np.ndarray,
+                      wheel_loads_n: np.ndarray, contact_angles_rad: np.ndarray,
+                      torque_max_nm: float, share: float) -> AllocationResult:
+    """Run the traction mode's step after eq. (17): shared integrals, then the allocation.
+
+    ``pid`` (a :class:`~chugo_vehicle.core.pid.WheelPid` just updated, whose raw torques are
+    ``raw``) gets its integrators moved by :meth:`TorqueAllocator.share_integrals`, ``raw``
+    the same change; then :meth:`TorqueAllocator.allocate` (eq. 19 last). One function for
+    the node and the core engine.
+    """
+    if share > 0.0 and pid.gains.ki > 0.0:
+        before = pid.integral_torque_nm
+        pid.set_integral_torque(allocator.share_integrals(before, wheel_loads_n,
+                                                          contact_angles_rad, share))
+        raw = np.asarray(raw, dtype=float) + (pid.integral_torque_nm - before)
+    return allocator.allocate(raw, wheel_loads_n, torque_max_nm, contact_angles_rad)
 
 
 def matched_configuration(configs, t: float, timeout_s: float):

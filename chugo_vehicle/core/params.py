@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Mapping
 
-from chugo_vehicle.core.allocation import DEFAULT_TRACTION_MU
+from chugo_vehicle.core.allocation import DEFAULT_INTEGRAL_SHARING, DEFAULT_TRACTION_MU
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import EstimatorSettings, SPEED_RULES
 from chugo_vehicle.core.kinematics import DEFAULT_ALPHA_MAX_RAD, MODEL_NAMES, ReferenceModel
@@ -300,6 +300,9 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
                   choices=ALLOCATIONS),
         ParamSpec('traction_mu', DEFAULT_TRACTION_MU, 'mu_hat of the load allocation '
                   '(default: Table I static friction)', 0.01, 5.0),
+        ParamSpec('integral_sharing', DEFAULT_INTEGRAL_SHARING, 'allocation load: per '
+                  'control step, move this fraction of each tangent set\'s integral torques '
+                  'to their load-proportional split (0 = per-wheel integrators)', 0.0, 1.0),
         ParamSpec('configuration_timeout_s', 0.05, 'allocation load: a body_configuration '
                   'older than this (vs. the wheel sample) falls back to eq. (19) [s]',
                   1e-3, 10.0),
@@ -349,6 +352,7 @@ class ControllerSettings:
     stop_decel_radps2: float
     allocation: str
     traction_mu: float
+    integral_sharing: float
     configuration_timeout_s: float
 
 
@@ -371,4 +375,5 @@ def controller_settings(values: Mapping[str, Any], torque_limit_nm: float) \
         stop_decel_radps2=_num(values, 'stop_decel_radps2', positive=True),
         allocation=str(values['allocation']).strip().lower(),
         traction_mu=_num(values, 'traction_mu', positive=True),
+        integral_sharing=_num(values, 'integral_sharing', low=0.0, high=1.0),
         configuration_timeout_s=_num(values, 'configuration_timeout_s', positive=True))

@@ -111,6 +111,24 @@ class WheelPid:
         """Return a copy of the integrators ∫e dt [rad]."""
         return self._integral.copy()
 
+    @property
+    def integral_torque_nm(self) -> np.ndarray:
+        """Return the integral terms ki·∫e dt of eq. (17) [N·m] (a copy)."""
+        return self.gains.ki * self._integral
+
+    def set_integral_torque(self, torque_nm: Sequence[float]) -> None:
+        """Set the integrators so that their terms ki·∫e dt are ``torque_nm`` [N·m].
+
+        Bounded like the update keeps them (|ki·∫e| ≤ τmax); a no-op while ki = 0.
+        """
+        g = self.gains
+        tau = np.asarray(torque_nm, dtype=float)
+        if tau.shape != (self.n,) or not np.all(np.isfinite(tau)):
+            raise ChugoError(f'pid: expected {self.n} finite integral torques')
+        if g.ki > 0.0:
+            bound = g.torque_max_nm / g.ki
+            self._integral = np.clip(tau / g.ki, -bound, bound)
+
     def update(self, reference: Sequence[float], measured: Sequence[float],
                dt_s: float) -> PidOutput:
         """Return the saturated torques for one control period.

@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
+from chugo_vehicle.core.allocation import allocate_traction, matched_configuration, \
+    TorqueAllocator
 from chugo_vehicle.core.commands import command_in_effect, heading_hold_rate, limit_twist
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.estimator import ConfigurationEstimator
@@ -262,9 +263,9 @@ class ControllerStage:
             self.fallbacks['allocation_no_configuration'] += 1
             return torque, c
         estimate = self.loads.estimate(q)
-        result = self.allocator.allocate(raw, estimate.wheel_n,
-                                         self.settings.gains.torque_max_nm,
-                                         estimate.wheel_alpha)
+        result = allocate_traction(self.allocator, self.pid, raw, estimate.wheel_n,
+                                   estimate.wheel_alpha, self.settings.gains.torque_max_nm,
+                                   self.settings.integral_sharing)
         if not result.feasible:
             self.fallbacks['allocation_infeasible'] += 1
         return result.torque_nm, result.c

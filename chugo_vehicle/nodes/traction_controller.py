@@ -10,7 +10,8 @@ wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pi
 
 With ``allocation: load`` (the ``traction`` mode) the torques of eq. (17) are first
 redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo_vehicle.core.
-allocation`), N̂ from the ``body_configuration`` matched like the reference (the newest one
+allocation`; before that, ``integral_sharing`` moves each tangent set's integrators toward
+their load-proportional split), N̂ from the ``body_configuration`` matched like the reference (the newest one
 stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
 step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
 (counted, throttled warning). In this mode the answer also waits (same bound) for the
@@ -44,7 +45,8 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from chugo_vehicle.core.allocation import matched_configuration, TorqueAllocator
+from chugo_vehicle.core.allocation import allocate_traction, matched_configuration, \
+    TorqueAllocator
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.loads import LoadModel
@@ -135,7 +137,8 @@ class TractionController(Node):
         self.diag.values.update({'kp': g.kp, 'ki': g.ki, 'kd': g.kd,
                                  'torque_max_nm': g.torque_max_nm,
                                  'allocation': self.settings.allocation,
-                                 'traction_mu': self.settings.traction_mu})
+                                 'traction_mu': self.settings.traction_mu,
+                                 'integral_sharing': self.settings.integral_sharing})
 
     # ---------------------------------------------------------------- inputs
     def _check(self, msg: JointState, field: str):
@@ -188,9 +191,9 @@ class TractionController(Node):
             self._fallback('allocation_no_configuration', 'no fresh body_configuration')
             return torque, c
         estimate = self.loads.estimate(q)
-        result = self.allocator.allocate(raw, estimate.wheel_n,
-                                         self.settings.gains.torque_max_nm,
-                                         estimate.wheel_alpha)
+        result = allocate_traction(self.allocator, self.pid, raw, estimate.wheel_n,
+                                   estimate.wheel_alpha, self.settings.gains.torque_max_nm,
+                                   self.settings.integral_sharing)
         self._last_demand = estimate.friction_demand
         if not result.feasible:
             self._fallback('allocation_infeasible', 'traction demand beyond traction_mu * '
