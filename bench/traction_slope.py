@@ -1,6 +1,6 @@
 """Why ``traction`` slips more than ``proposed`` on the slope: a diagnosis on tuning plants.
 
-Three parts, all with the in-process core engine (the node pipeline) on plants that are not
+Four parts, all with the in-process core engine (the node pipeline) on plants that are not
 the evaluation's (seeds 10-17; slope heights 0.07 / 0.09 m at the ``climbing`` profile and
 0.06 m at ``calibrated``; docs/traction.md, "Why traction slips more on the slope"):
 
@@ -17,8 +17,15 @@ the evaluation's (seeds 10-17; slope heights 0.07 / 0.09 m at the ``climbing`` p
    ``hold_braking`` (the same, only for wheels braking against the set's push),
    ``load_split`` (slope only: every set's pushes replaced by the load-proportional split
    ``p_i = N̂_i·(λ₁ + λ₂·y_i)`` that keeps the set's push and yaw moment, the caps after).
+   The stored ``variants`` were measured before the integral sharing below existed, so
+   their "as shipped" traction is today's ``integral_sharing: 0``;
+4. ``--part sharing``: the traction mode's ``integral_sharing`` (core/allocation.py
+   ``share_integrals``) swept over :data:`SHARES` on all eight tuning plants, against
+   proposed: the measurement the default 0.05 was chosen from (docs/traction.md §7).
 
-    .venv/bin/python bench/traction_slope.py [--part caps pushes variants] [--out FILE]
+    .venv/bin/python bench/traction_slope.py [--part caps pushes variants sharing] [--out FILE]
+
+A run of some parts keeps the other parts already in the output file.
 
 The prototypes patch the core classes in this process only; the package is unchanged.
 """
@@ -229,18 +236,68 @@ def part_variants() -> list:
     return rows
 
 
+#: the integral_sharing values of ``--part sharing`` (0: one integrator per wheel, as before)
+SHARES = (0.0, 0.02, 0.05, 0.1, 0.2, 1.0)
+
+
+def _summary(runs) -> dict:
+    slip = [r.slip['average'] for r in runs if r.slip]
+    dist = [r.disturbance['average'] for r in runs if r.disturbance]
+    return {'success': sum(r.outcome == 'success' for r in runs),
+            'slip_pct_mean': round(statistics.mean(slip), 3) if slip else None,
+            'disturbance_pct_mean': round(statistics.mean(dist), 3) if dist else None}
+
+
+def part_sharing() -> dict:
+    """Traction's ``integral_sharing`` swept on every tuning plant, against proposed.
+
+    The rule that chose the default: the lowest mean slip over the eight tuning plants, with a
+    mean disturbance no worse and no fewer step climbs than one integrator per wheel (share
+    0).
+    """
+    cases = [('proposed', None)] + [('traction', share) for share in SHARES]
+    rows = []
+    for controller, share in cases:
+        label = controller if share is None else f'traction share {share:g}'
+        plants = []
+        for scenario, heights in PLANTS.items():
+            for profile, height in heights:
+                variant = 'as shipped' if share is None else f'share_{share!r}'
+                runs = [_run(scenario, controller, profile, s, height, variant) for s in SEEDS]
+                plants.append({'scenario': scenario, 'profile': profile, 'height_m': height,
+                               **_summary(runs)})
+                print(f'{label:22s} {scenario} {profile} {height} m {plants[-1]}', flush=True)
+        row = {'controller': controller, 'integral_sharing': share, 'plants': plants}
+        for scenario in PLANTS:
+            mine = [p for p in plants if p['scenario'] == scenario]
+            row[scenario] = {
+                'success': sum(p['success'] for p in mine),
+                'slip_pct_mean': round(statistics.mean(p['slip_pct_mean'] for p in mine), 3),
+                'disturbance_pct_mean': round(statistics.mean(p['disturbance_pct_mean']
+                                                              for p in mine), 3)}
+        row['all'] = {k: round(statistics.mean(p[k] for p in plants), 3)
+                      for k in ('slip_pct_mean', 'disturbance_pct_mean')}
+        rows.append(row)
+        print(f'{label:22s} means {row["slope"]} {row["step"]} {row["all"]}', flush=True)
+    return {'seeds': list(SEEDS), 'rule': part_sharing.__doc__.split('\n\n')[1].strip(),
+            'rows': rows}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--part', nargs='+', choices=('caps', 'pushes', 'variants'),
+    parser.add_argument('--part', nargs='+', choices=('caps', 'pushes', 'variants', 'sharing'),
                         default=['caps', 'pushes', 'variants'])
     parser.add_argument('--out', type=Path, default=OUT)
     args = parser.parse_args(argv)
     out = {'command': 'nice -n 5 .venv/bin/python bench/traction_slope.py --part '
                       + ' '.join(args.part)}
-    parts = {'caps': part_caps, 'pushes': part_pushes, 'variants': part_variants}
+    parts = {'caps': part_caps, 'pushes': part_pushes, 'variants': part_variants,
+             'sharing': part_sharing}
+    if args.out.exists():           # keep the parts not measured this time
+        out = {**json.loads(args.out.read_text()), **out}
     for name in args.part:
         out[name] = parts[name]()
-        if name != 'variants':
+        if name not in ('variants', 'sharing'):
             print(json.dumps(out[name], indent=1), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1) + '\n')

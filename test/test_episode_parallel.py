@@ -20,6 +20,20 @@ def fake_runner(spec, engine, kwargs):
     return EpisodeResult(spec, 'success', t_end_s=float(spec.seed), wall_s=0.0)
 
 
+def domain_runner(spec, engine, kwargs):
+    """Stand in for a run that starts a graph: report the domain it would inherit."""
+    return EpisodeResult(spec, 'success', reason=os.environ.get('CHUGO_DOMAIN_ID', ''),
+                         wall_s=0.0)
+
+
+def test_parallel_core_workers_do_not_share_one_domain(monkeypatch):
+    """A recorded run starts a graph inside a core worker: with 2 jobs none gets the one id."""
+    monkeypatch.setenv('CHUGO_DOMAIN_ID', '7')
+    specs = [EpisodeSpec('flat', 'fixed', 'climbing', seed) for seed in (0, 1, 2)]
+    assert {r.reason for r in run_many(specs, 'core', jobs=2, runner=domain_runner)} == {''}
+    assert {r.reason for r in run_many(specs, 'core', jobs=1, runner=domain_runner)} == {'7'}
+
+
 def test_results_keep_the_order_of_the_specs_and_no_failure_is_lost():
     specs = [EpisodeSpec('step', 'fixed', 'climbing', seed) for seed in (1, 13, 2, 7, 3, 4)]
     seen = []

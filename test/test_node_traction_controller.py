@@ -220,9 +220,10 @@ def load_controller(ros_context, node_process):
 
 
 def test_load_allocation_matches_the_core(load_controller, prototype, repo_root):
-    """allocation:=load: the answer is the core allocator's, from the t−1 configuration."""
+    """allocation:=load: the answer is the core's traction step, from the t−1 configuration."""
     from node_helpers import diagnostic_values
-    from chugo_vehicle.core.allocation import TorqueAllocator
+    from chugo_vehicle.core.allocation import allocate_traction, DEFAULT_INTEGRAL_SHARING, \
+        TorqueAllocator
     from chugo_vehicle.core.kinematics import BodyConfiguration
     from chugo_vehicle.core.loads import LoadModel
     from chugo_vehicle.core.pid import PidGains, WheelPid
@@ -237,7 +238,8 @@ def test_load_allocation_matches_the_core(load_controller, prototype, repo_root)
     q = (0.0, 0.0, 0.0, 0.0, 0.0)
     core = WheelPid(7, PidGains(kp=kp, ki=ki, kd=0.0,
                                 torque_max_nm=prototype.motor.torque_limit_nm))
-    loads = LoadModel(prototype).estimate(BodyConfiguration(*q)).wheel_n
+    estimate = LoadModel(prototype).estimate(BodyConfiguration(*q))
+    loads = estimate.wheel_n
     allocator = TorqueAllocator(prototype, 0.4)
     moved = 0.0
     for k in range(1, 4):
@@ -247,7 +249,8 @@ def test_load_allocation_matches_the_core(load_controller, prototype, repo_root)
         answer = _step(probe, t, ref, np.zeros(7))
         assert answer is not None
         raw = core.update(ref, np.zeros(7), 0.01).raw_torque_nm
-        expected = allocator.allocate(raw, loads, prototype.motor.torque_limit_nm)
+        expected = allocate_traction(allocator, core, raw, loads, estimate.wheel_alpha,
+                                     prototype.motor.torque_limit_nm, DEFAULT_INTEGRAL_SHARING)
         np.testing.assert_allclose(answer.effort, expected.torque_nm, atol=1e-9)
         moved += expected.moved_nm
     assert moved > 0.0                      # the case exercises the redistribution

@@ -489,6 +489,11 @@ def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
     return results
 
 
+def _forget_domain() -> None:
+    """Drop ``CHUGO_DOMAIN_ID`` in a pool worker (its graphs reserve their own domains)."""
+    os.environ.pop('CHUGO_DOMAIN_ID', None)
+
+
 def _pool_round(specs, indices, engine, jobs, runner, kwargs, finish) -> list[int]:
     """Run ``indices`` in a spawned process pool; return those lost to a dead worker."""
     from concurrent.futures import as_completed, ProcessPoolExecutor
@@ -496,7 +501,11 @@ def _pool_round(specs, indices, engine, jobs, runner, kwargs, finish) -> list[in
     import multiprocessing
     lost = []
     context = multiprocessing.get_context('spawn')
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+    # Parallel workers may each start a graph (a recorded run of the core engine): each must
+    # reserve a domain of its own, so none inherits the one CHUGO_DOMAIN_ID.
+    initializer = _forget_domain if jobs > 1 else None
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context,
+                             initializer=initializer) as pool:
         futures = {pool.submit(runner, specs[i], engine, kwargs): i for i in indices}
         for future in as_completed(futures):
             index = futures[future]
