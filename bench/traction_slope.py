@@ -279,7 +279,7 @@ def part_sharing() -> dict:
                       for k in ('slip_pct_mean', 'disturbance_pct_mean')}
         rows.append(row)
         print(f'{label:22s} means {row["slope"]} {row["step"]} {row["all"]}', flush=True)
-    return {'seeds': list(SEEDS), 'rule': part_sharing.__doc__.split('\n\n')[1].strip(),
+    return {'seeds': list(SEEDS), 'rule': ' '.join(part_sharing.__doc__.split('\n\n')[1].split()),
             'rows': rows}
 
 

@@ -61,6 +61,6 @@ traction_controller:
     stop_decel_radps2: 15.0          # stale references, fresh wheels: ramp to rest (~1 m/s^2)
     allocation: none                 # none | load (the traction mode: docs/traction.md)
     traction_mu: 0.4                 # mu_hat of the load allocation (Table I static friction)
-    integral_sharing: 0.05           # allocation load: share of each tangent set's integrals moved
+    integral_sharing: 0.2            # allocation load: share of each tangent set's integrals moved
                                      # to their load split per step (docs/traction.md §7)
     configuration_timeout_s: 0.05    # allocation load: older body_configuration -> eq. (19) only

@@ -45,7 +45,7 @@ from chugo_vehicle.core.vehicle import VehicleDescription
 DEFAULT_TRACTION_MU = 0.4
 #: Default share of :meth:`TorqueAllocator.share_integrals` per control step (chosen on the
 #: tuning plants, ``bench/traction_slope.py --part sharing``; docs/traction.md §7).
-DEFAULT_INTEGRAL_SHARING = 0.05
+DEFAULT_INTEGRAL_SHARING = 0.2
 #: Groups whose contact angles differ by at most this share a tangent set [rad]: a force
 #: moved between tangents δ apart turns by δ, a side force of ≤ 17 % of the moved force.
 TANGENT_TOLERANCE_RAD = math.radians(10.0)
