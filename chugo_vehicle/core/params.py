@@ -301,7 +301,7 @@ def controller_specs(torque_limit_nm: float) -> list[ParamSpec]:
         ParamSpec('traction_mu', DEFAULT_TRACTION_MU, 'mu_hat of the load allocation '
                   '(default: Table I static friction)', 0.01, 5.0),
         ParamSpec('integral_sharing', DEFAULT_INTEGRAL_SHARING, 'allocation load: per '
-                  'control step, move this fraction of each tangent set\'s integral torques '
+                  "control step, move this fraction of each tangent set's integral torques "
                   'to their load-proportional split (0 = per-wheel integrators)', 0.0, 1.0),
         ParamSpec('configuration_timeout_s', 0.05, 'allocation load: a body_configuration '
                   'older than this (vs. the wheel sample) falls back to eq. (19) [s]',

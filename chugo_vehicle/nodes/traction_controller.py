@@ -11,9 +11,10 @@ wheel, then the common factor c of eqs. (18)–(19) (:mod:`chugo_vehicle.core.pi
 With ``allocation: load`` (the ``traction`` mode) the torques of eq. (17) are first
 redistributed so that every wheel stays inside ``traction_mu``·N̂ (:mod:`chugo_vehicle.core.
 allocation`; before that, ``integral_sharing`` moves each tangent set's integrators toward
-their load-proportional split), N̂ from the ``body_configuration`` matched like the reference (the newest one
-stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19) stays the last
-step. No fresh configuration, or an infeasible allocation, falls back to eq. (19) alone
+their load-proportional split), N̂ from the ``body_configuration`` matched like the reference
+(the newest one stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19)
+stays the last step. No fresh configuration, or an infeasible allocation, falls back to
+eq. (19) alone
 (counted, throttled warning). In this mode the answer also waits (same bound) for the
 previous sample's configuration, so that lockstep stays deterministic when both messages
 are pending in the executor at once.
