@@ -21,7 +21,7 @@ the evaluation's (seeds 10-17; slope heights 0.07 / 0.09 m at the ``climbing`` p
    their "as shipped" traction is today's ``integral_sharing: 0``;
 4. ``--part sharing``: the traction mode's ``integral_sharing`` (core/allocation.py
    ``share_integrals``) swept over :data:`SHARES` on all eight tuning plants, against
-   proposed: the measurement the default 0.05 was chosen from (docs/traction.md §7).
+   proposed: the measurement the default 0.2 was chosen from (docs/traction.md §7).
 
     .venv/bin/python bench/traction_slope.py [--part caps pushes variants sharing] [--out FILE]
 
