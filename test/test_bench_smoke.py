@@ -8,11 +8,11 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def test_control_loop_benchmark_runs(tmp_path):
-    """One short rate measured twice, no lockstep: the JSON has the stable shape of issue 7."""
+    """One short rate measured twice on the control stack, no lockstep: the JSON's shape."""
     out = tmp_path / 'x.json'
     result = subprocess.run([sys.executable, str(REPO / 'bench' / 'control_loop.py'),
                              '--seconds', '1', '--rates', '100', '--repeats', '2',
-                             '--skip-lockstep', '--output', str(out)],
+                             '--skip-lockstep', '--stack', '--output', str(out)],
                             capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-2000:]
     data = json.loads(out.read_text())

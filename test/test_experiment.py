@@ -117,10 +117,10 @@ def _finite(value):
 
 @pytest.mark.slow
 def test_tiny_experiment_end_to_end(tmp_path):
-    """Two flat runs per controller on the real graph, two at a time."""
+    """Two flat runs per controller on the real graph (the control stack), two at a time."""
     proc = _chugo('--runs-dir', str(tmp_path), '--name', 'tiny', '--scenarios', 'flat',
                   '--modes', 'fixed,proposed', '--runs', '2', '--no-sweep', '--jobs', '2',
-                  '--engine', 'graph', timeout=600)
+                  '--engine', 'graph', '--control-stack', timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     progress = [line for line in proc.stdout.splitlines() if line.startswith('[')]
     assert len(progress) == 4 and progress[-1].startswith('[4/4] ETA ')

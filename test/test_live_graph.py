@@ -201,6 +201,9 @@ def test_bad_episodes_give_one_line_before_any_process_starts(tmp_path, entries,
 def test_a_live_experiment_gives_the_core_engines_results(tmp_path):
     """Flat and step x 2 seeds on live graphs = the same plan on the core engine.
 
+    Both with ``--control-stack`` (the in-process stack; the recorded first seeds of the core
+    engine's cells run through such a graph too).
+
     Each graph runs a flat then a step episode (another scenario after the reset). One job:
     with two graphs sharing two cores, one run in three measured slip and disturbance a few
     hundredths of a percentage point apart from the core engine's (the same end time).
@@ -209,7 +212,7 @@ def test_a_live_experiment_gives_the_core_engines_results(tmp_path):
         argv = [str(Path(sys.prefix) / 'bin' / 'chugo'), 'experiment', '--runs-dir',
                 str(tmp_path), '--name', engine, '--scenarios', 'flat,step', '--modes',
                 'proposed', '--runs', '2', '--no-sweep', '--profile', 'climbing', '--jobs',
-                '1', '--engine', engine]
+                '1', '--engine', engine, '--control-stack']
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=900,
                               env=dict(os.environ, CHUGO_TEST_GRAPH_TAG='experiment'))
         assert proc.returncode == 0, proc.stderr[-2000:]
@@ -240,12 +243,18 @@ def test_a_live_experiment_gives_the_core_engines_results(tmp_path):
 
 
 @pytest.mark.slow
-def test_live_engine_measures_what_the_graph_engine_measures():
-    """``run_many(..., 'live')``: two episodes on one graph measure as two fresh graphs."""
+def test_live_engine_measures_what_the_graph_engine_measures(monkeypatch):
+    """``run_many(..., 'live')``: two episodes on one graph measure as two fresh graphs.
+
+    The live graph runs the in-process control stack, the fresh ones four processes.
+    """
+    from chugo_vehicle.cli.run import CONTROL_STACK_ENV
     from chugo_vehicle.eval.episode import EpisodeSpec, run_many
     specs = [EpisodeSpec('step', 'proposed', 'climbing', seed, height_m=0.09)
              for seed in (2, 5)]
+    monkeypatch.setenv(CONTROL_STACK_ENV, '1')
     live = run_many(specs, 'live', jobs=1)
+    monkeypatch.delenv(CONTROL_STACK_ENV)
     fresh = run_many(specs, 'graph', jobs=1)
     for a, b in zip(live, fresh):
         assert a.outcome == b.outcome == 'success', (a.reason, b.reason)

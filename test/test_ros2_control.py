@@ -230,7 +230,9 @@ def test_step_in_ros2_control_mode_behaves_like_the_default(tmp_path):
     from sensor_msgs.msg import JointState
     from test_bag_tf import assert_bag_has_tf
     native, bag_n = _run(tmp_path, 'native')
-    r2c, bag_r = _run(tmp_path, 'r2c', '--interface', 'ros2_control')
+    # the ros2_control run on the in-process control stack (its bridge hands wheel_states
+    # to the estimator and the controller directly), the native one on four processes
+    r2c, bag_r = _run(tmp_path, 'r2c', '--interface', 'ros2_control', '--control-stack')
     assert_bag_has_tf(bag_n)       # every recorded bag has /tf and /tf_static
     assert_bag_has_tf(bag_r)
     assert native['outcome'] == r2c['outcome'] == 'success', (native, r2c)
