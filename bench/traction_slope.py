@@ -211,6 +211,14 @@ def part_pushes() -> dict:
             'modes': rows}
 
 
+def _summary(runs) -> dict:
+    slip = [r.slip['average'] for r in runs if r.slip]
+    dist = [r.disturbance['average'] for r in runs if r.disturbance]
+    return {'success': sum(r.outcome == 'success' for r in runs),
+            'slip_pct_mean': round(statistics.mean(slip), 3) if slip else None,
+            'disturbance_pct_mean': round(statistics.mean(dist), 3) if dist else None}
+
+
 def part_variants() -> list:
     """Outcomes, slip and disturbance of the modes and the prototypes on tuning plants."""
     cases = [('proposed', 'as shipped'), ('traction', 'as shipped'), ('traction', 'mu3'),
@@ -222,13 +230,9 @@ def part_variants() -> list:
                 continue
             for profile, height in plants:
                 runs = [_run(scenario, controller, profile, s, height, variant) for s in SEEDS]
-                slip = [r.slip['average'] for r in runs if r.slip]
-                dist = [r.disturbance['average'] for r in runs if r.disturbance]
                 row = {'scenario': scenario, 'controller': controller, 'variant': variant,
                        'profile': profile, 'height_m': height, 'seeds': list(SEEDS),
-                       'success': sum(r.outcome == 'success' for r in runs),
-                       'slip_pct_mean': round(statistics.mean(slip), 3) if slip else None,
-                       'disturbance_pct_mean': round(statistics.mean(dist), 3) if dist else None}
+                       **_summary(runs)}
                 rows.append(row)
                 print(f'{scenario} {profile} {height} m {controller:8s} {variant:12s} '
                       f'{row["success"]}/8 slip {row["slip_pct_mean"]} dist '
@@ -238,14 +242,6 @@ def part_variants() -> list:
 
 #: the integral_sharing values of ``--part sharing`` (0: one integrator per wheel, as before)
 SHARES = (0.0, 0.02, 0.05, 0.1, 0.2, 1.0)
-
-
-def _summary(runs) -> dict:
-    slip = [r.slip['average'] for r in runs if r.slip]
-    dist = [r.disturbance['average'] for r in runs if r.disturbance]
-    return {'success': sum(r.outcome == 'success' for r in runs),
-            'slip_pct_mean': round(statistics.mean(slip), 3) if slip else None,
-            'disturbance_pct_mean': round(statistics.mean(dist), 3) if dist else None}
 
 
 def part_sharing() -> dict:

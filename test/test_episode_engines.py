@@ -40,8 +40,8 @@ def test_core_engine_records_the_graphs_streams_bit_for_bit(tmp_path, controller
     core = run_episode(spec, 'core', keep_topics=True)
     # a missed cycle is the graph leaving lockstep (a command later than 0.5 s wall)
     late = {k: graph.extra.get(k) for k in ('missed_cycles', 'missed_cmd_vel')}
-    # the property is equality, whatever the outcome (traction climbs this step in 5 of 8
-    # seeds at this profile, fixed and proposed in 8 of 8)
+    # the property is equality, whatever the outcome (on seeds 0-7 of this step and profile
+    # fixed and traction climb in 8 of 8, proposed in 7: core engine, 2026-12-20)
     assert graph.outcome == core.outcome, (graph.reason, core.reason, late)
     # the graph's end time is the simulator's status (3 decimals): one control period
     assert abs(graph.t_end_s - core.t_end_s) <= 0.0101

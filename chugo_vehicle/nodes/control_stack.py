@@ -73,10 +73,8 @@ def main(args=None) -> int:
     except ChugoError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
-    if connect:
-        from chugo_vehicle.nodes._intra import connect_in_process
-        return run_nodes(factories(), args=args, connect=connect_in_process)
-    return run_nodes(factories(), args=args)
+    from chugo_vehicle.nodes._intra import connect_in_process
+    return run_nodes(factories(), args=args, connect=connect_in_process if connect else None)
 
 
 if __name__ == '__main__':
