@@ -7,6 +7,13 @@ from pathlib import Path
 import sys
 import tempfile
 
+#: Fast DDS reads its participant defaults from this file (config/fastdds_discovery.xml).
+DDS_PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+#: Either name, set by the caller, keeps the caller's profiles file.
+DDS_PROFILES_NAMES = (DDS_PROFILES_ENV, 'FASTDDS_DEFAULT_PROFILES_FILE')
+#: The project's profiles file: faster participant discovery on loopback.
+DDS_PROFILES_FILE = 'fastdds_discovery.xml'
+
 #: Domain ids handed out by :func:`reserve_domain_id`: test sessions and graph runs.
 SESSION_DOMAINS = range(10, 110)
 RUN_DOMAINS = range(110, 230)
@@ -19,10 +26,17 @@ def ros_environment(domain_id: int | None = None, base: dict | None = None) -> d
 
     ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps Fast DDS off the LAN; the domain id is
     kept from ``base`` unless ``domain_id`` is given. ``AMENT_PREFIX_PATH`` gets the running
-    interpreter's prefix so message packages installed from PyPI are found.
+    interpreter's prefix so message packages installed from PyPI are found. Unless ``base``
+    names a Fast DDS profiles file of its own, ``FASTRTPS_DEFAULT_PROFILES_FILE`` is the
+    package's ``config/fastdds_discovery.xml`` (announcements every 0.25 s, not 3 s: a
+    process started next to running ones is matched in well under a second).
     """
     env = dict(os.environ if base is None else base)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if not any(env.get(name) for name in DDS_PROFILES_NAMES):
+        profiles = _profiles_file()
+        if profiles is not None:
+            env[DDS_PROFILES_ENV] = profiles
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(int(domain_id))
     prefix = sys.prefix
@@ -31,6 +45,16 @@ def ros_environment(domain_id: int | None = None, base: dict | None = None) -> d
         paths.append(prefix)
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(paths)
     return env
+
+
+def _profiles_file() -> str | None:
+    """Return the path of the package's Fast DDS profiles file (None if it is missing)."""
+    from chugo_vehicle.core.errors import ChugoError
+    from chugo_vehicle.paths import config_path
+    try:
+        return str(config_path(DDS_PROFILES_FILE))
+    except ChugoError:      # an install without it discovers at Fast DDS's own pace
+        return None
 
 
 def apply_ros_environment(domain_id: int | None = None) -> None:

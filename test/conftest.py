@@ -9,17 +9,16 @@ import time
 
 import pytest
 
+from chugo_vehicle.ros_env import ros_environment
+
 # Set before anything imports rclpy: DDS on loopback only, one domain per test session.
 if os.environ.get('CHUGO_TEST_DOMAIN_ID'):
     SESSION_DOMAIN_ID = int(os.environ['CHUGO_TEST_DOMAIN_ID'])
 else:  # held (lock file) until the session ends, so parallel sessions never share it
     from chugo_vehicle.ros_env import reserve_domain_id, SESSION_DOMAINS
     SESSION_DOMAIN_ID = reserve_domain_id(SESSION_DOMAINS)
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(SESSION_DOMAIN_ID)
-if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (os.environ.get('AMENT_PREFIX_PATH'), sys.prefix) if p)
+# (LOCALHOST discovery, AMENT_PREFIX_PATH, the Fast DDS profiles file: ros_environment)
+os.environ.update(ros_environment(SESSION_DOMAIN_ID))
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config'

@@ -56,8 +56,9 @@ def test_ament_index_and_share(colcon_install):
     assert (pkg / 'share/chugo_vehicle/package.xml').is_file()
     for name in ('vehicle.yaml',):
         assert (pkg / 'share/chugo_vehicle/config' / name).is_file()
-    installed = {p.name for p in (pkg / 'share/chugo_vehicle/config').glob('*.yaml')}
-    assert installed == {p.name for p in (REPO / 'config').glob('*.yaml')}
+    for pattern in ('*.yaml', '*.xml'):    # *.xml: the Fast DDS profiles file
+        installed = {p.name for p in (pkg / 'share/chugo_vehicle/config').glob(pattern)}
+        assert installed == {p.name for p in (REPO / 'config').glob(pattern)}, pattern
 
 
 @pytest.mark.parametrize('exe', EXECUTABLES)

@@ -29,6 +29,7 @@ from chugo_vehicle.graph.driver import StopRun
 from chugo_vehicle.graph.episodes import Episode, EpisodeGraph, EpisodeRefused
 from chugo_vehicle.graph.supervisor import graph_domain_id
 from chugo_vehicle.nodes._main import StopRequest
+from chugo_vehicle.ros_env import DDS_PROFILES_ENV
 
 CONTROLLERS = MODEL_NAMES
 INTERFACES = ('native', 'ros2_control')
@@ -268,7 +269,8 @@ def run(args) -> int:
     stop = StopRequest()  # SIGINT / SIGTERM → a flag the spin loop turns into StopRun
     graph = EpisodeGraph(args, domain, stop)
     os.environ.update({k: graph.supervisor.env[k] for k in (
-        'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'AMENT_PREFIX_PATH')})
+        'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'AMENT_PREFIX_PATH',
+        DDS_PROFILES_ENV) if k in graph.supervisor.env})
     stop.install()
     summaries = []
 

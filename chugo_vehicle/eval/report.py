@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.eval import plots
 from chugo_vehicle.eval.tables import (cell_table, curve_table, fmt, ratio_table,
                                        step_limit_table)
 
@@ -27,6 +26,16 @@ STATISTICS_NOTE = (
     'mean(controller)/mean(fixed) over runs paired by seed, bootstrapped over seed pairs; the '
     '50 % step height is interpolated on an isotonic fit of the success curve, bootstrapped '
     'over runs within each height (docs/evaluation.md).')
+
+
+def _plots():
+    """Return :mod:`chugo_vehicle.eval.plots`, imported when a report draws.
+
+    matplotlib takes about 0.3 s to import; every ``chugo`` command builds the parser of
+    ``chugo experiment``, so ``chugo run`` would start its graph that much later.
+    """
+    from chugo_vehicle.eval import plots
+    return plots
 
 
 def _bag_series(results, scenario: str, controller: str):
@@ -69,7 +78,7 @@ def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
     pngs = []
     fig13 = _bag_series(results, 'step', 'proposed')
     if fig13 is not None:
-        pngs.append(plots.plot_references(
+        pngs.append(_plots().plot_references(
             fig13, out / 'fig13_references_step.png',
             'Wheel references while climbing the 0.09 m step (proposed, first seed), '
             'cf. Fig. 13'))
@@ -77,7 +86,7 @@ def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
         runs = {m: _bag_series(results, scenario, m) for m in ('fixed', 'proposed')}
         runs = {m: s for m, s in runs.items() if s is not None}
         if runs:
-            pngs.append(plots.plot_ratios(
+            pngs.append(_plots().plot_ratios(
                 runs, out / f'fig14_ratios_{scenario}.png',
                 f'Slip and disturbance ratio over time, {scenario}, first seed (cf. Fig. 14)'))
     lines = [f'# chugo_vehicle evaluation — {doc.get("name", out.name)}', '',
@@ -109,8 +118,8 @@ def write_report(out: Path, doc: dict, results, paper: dict) -> Path:
         lines += ['## Ratios to the fixed references, paired by seed', '',
                   ratio_table(doc['ratios'], paper), '']
     if doc['step_limit']:
-        png = plots.plot_step_limit(doc['step_limit'], out / 'step_limit.png',
-                                    paper['highest_step_m'])
+        png = _plots().plot_step_limit(doc['step_limit'], out / 'step_limit.png',
+                                       paper['highest_step_m'])
         lines += ['## Step-height limit (paper section 4.3)', '',
                   step_limit_table(doc['step_limit'], paper['highest_step_m']), '',
                   'Success rate per height (runs):', '', curve_table(doc['step_limit']), '',
@@ -132,9 +141,9 @@ def write_calibration(out: Path, doc: dict) -> Path:
     points = doc['points']
     for p in points:
         p['mu'] = f'{p["mu_static"]:g}'
-    plots.plot_step_limit(points, out / 'calibration_curves.png', {}, key='mu',
-                          title='fixed: success rate over step height at each friction μs')
-    plots.plot_limit_over_friction(points, out / 'calibration_limit.png', doc['target_m'])
+    _plots().plot_step_limit(points, out / 'calibration_curves.png', {}, key='mu',
+                             title='fixed: success rate over step height at each friction μs')
+    _plots().plot_limit_over_friction(points, out / 'calibration_limit.png', doc['target_m'])
     choice = doc['choice']
     rows = ['| μs | μk | 50 % height [mm] [95 % CI] | status |', '|---:|---:|---|---|']
     for p in points:

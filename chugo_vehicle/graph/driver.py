@@ -29,7 +29,7 @@ class GraphDriver:
     """The run's own rclpy node: cmd_vel publisher, status listener, service client."""
 
     def __init__(self, domain_id: int, command, publish_cmd: bool, heading_gain: float = 0.0,
-                 stop=None, answers: bool = False):
+                 stop=None, answers: bool = False, hold_samples: bool = False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import TwistStamped
@@ -73,7 +73,13 @@ class GraphDriver:
         # Once samples flow, commands go out on the simulator's samples, not on wall time,
         # so a lockstep run gets the same commands at the same samples whatever the
         # machine's speed (runs repeat and replay sample for sample).
-        self.node.create_subscription(Odometry, 'sim/odom', self._on_odom, qos)
+        # ``hold_samples``: the simulator's sample 0 waits for this reader
+        # (min_truth_subscribers), so a graph that starts the simulator with the control
+        # nodes opens it (:meth:`release_samples`) once the rest of the graph is matched.
+        self._odom_args = (Odometry, 'sim/odom', self._on_odom, qos)
+        self._odom_sub = None
+        if not hold_samples:
+            self.release_samples()
         # ``answers``: listen to the controller's torques, so that the end of a recorded
         # episode waits for the answer to its last sample instead of a fixed time
         self.answers = answers
@@ -81,6 +87,11 @@ class GraphDriver:
             self.node.create_subscription(JointState, 'wheel_effort_commands',
                                           self._on_answer, qos)
         self.new_episode(command)
+
+    def release_samples(self) -> None:
+        """Subscribe to ``sim/odom``: the last reader the simulator's first sample waits for."""
+        if self._odom_sub is None:
+            self._odom_sub = self.node.create_subscription(*self._odom_args)
 
     def new_episode(self, command) -> None:
         """Forget the last episode (status, α errors, heading, stamp); drive ``command``."""

@@ -30,6 +30,12 @@ RECORDER_STOP_S = 20.0
 #: What the control nodes publish (read by the recorder before the simulator starts).
 CONTROL_OUTPUTS = ('passive_joint_states', 'body_tilt', 'body_configuration',
                    'wheel_references', 'wheel_effort_commands')
+#: [s] wall: the longest wait for the control nodes (and the recorder) to come up; a
+#: simulator started with them waits this long and a margin for its readers
+GRAPH_UP_S = 30.0
+#: [s] wall: spin this long once the graph is matched (the simulator adds 0.3 s after its
+#: own readers), so the control nodes' writers have matched the recorder's readers too
+GRAPH_SETTLE_S = 0.2
 #: The simulator's value of an override that keeps the scenario's or the profile's own.
 KEEP = -1.0
 
@@ -211,17 +217,21 @@ class EpisodeGraph:
     def bring_up(self, first, episode: Episode, live: bool) -> bool:
         """Start the nodes for ``first`` (the first episode's namespace); return recording.
 
-        The control nodes and the recorder first, then (once they are matched) the
-        simulator, which publishes its first sample at start-up.
+        In lockstep every process starts at once: the simulator's sample 0 waits until its
+        readers are matched (and 0.3 s more), and the driver's ``sim/odom`` reader, one of
+        them, comes only once the control nodes and the recorder are matched. So the
+        simulator's imports, world and discovery overlap the control nodes' instead of
+        following them. In realtime the simulator does not wait: it starts after them.
         """
         from chugo_vehicle.graph.commands import control_argv, sim_argv, stack_argv
         from chugo_vehicle.graph.driver import GraphDriver
         from chugo_vehicle.graph.supervisor import executable
         args = self.args
+        together = not args.realtime
         self.driver = GraphDriver(self.supervisor.domain_id, episode.command,
                                   not args.no_cmd_vel, args.heading_gain, self.stop_request,
                                   answers=episode.bag is not None and
-                                  args.interface == 'native')
+                                  args.interface == 'native', hold_samples=together)
         if getattr(args, 'control_stack', False):     # the four nodes in one process
             from chugo_vehicle.nodes.control_stack import in_process
             self.in_process = in_process()
@@ -240,20 +250,27 @@ class EpisodeGraph:
                                                        '-p', f'output:={episode.bag}'])
                 self.recording = True
                 self.recorders = 1      # nothing the simulator publishes may go unrecorded
-        self.wait_for_graph()
         ros2_control = args.interface == 'ros2_control'
         n, rec = self.wheel_readers + self.recorders, self.recorders
         # analog_inputs: the sensor bridge and the recorder, so that no run starts before
         # both are matched; sim/odom and ground truth: this run's driver
         # a recorded graph keeps the simulator up after the end (stopped after the recorder),
         # so its writers can still repeat samples the recorder lacks
-        self.supervisor.start('vehicle_sim', sim_argv(first, live or self.recording) + [
+        sim = sim_argv(first, live or self.recording) + [
             '-p', f'min_subscribers:={1 if ros2_control else n}',
             '-p', f'min_analog_subscribers:={1 if ros2_control else 1 + rec}',
-            '-p', f'min_truth_subscribers:={1 + rec}'])
+            '-p', f'min_truth_subscribers:={1 + rec}']
+        if together:       # its wait for readers now covers the control nodes' start-up too
+            self.supervisor.start('vehicle_sim', sim + [
+                '-p', f'graph_wait_s:={GRAPH_UP_S + 10.0!r}'])
+        self.wait_for_graph(settle_s=GRAPH_SETTLE_S)
+        if together:
+            self.driver.release_samples()
+        else:
+            self.supervisor.start('vehicle_sim', sim)
         return self.recording
 
-    def wait_for_graph(self, settle_s: float = 0.5) -> None:
+    def wait_for_graph(self, settle_s: float = GRAPH_SETTLE_S) -> None:
         """Wait until every reader of the simulator's first sample is matched.
 
         ``settle_s``: spin that long after, so new endpoints are matched both ways.
@@ -277,7 +294,7 @@ class EpisodeGraph:
                    # recorder once it has switched from the contract's Twist to ours
                    and (self.args.no_cmd_vel or driver.cmd_matched() >= 1 + rec)
                    and all(driver.reads('bag_recorder', t) for t in recorded),
-                   driver, self.supervisor, 30.0, 'the control nodes did not come up')
+                   driver, self.supervisor, GRAPH_UP_S, 'the control nodes did not come up')
         driver.spin(settle_s)
 
     def begin(self, episode: Episode) -> None:
