@@ -112,6 +112,16 @@ class GraphDriver:
         twist.linear.x, twist.linear.y = self._driver.linear[0], self._driver.linear[1]
         twist.angular.z = self._driver.angular[2]
 
+    def prepare(self, services) -> None:
+        """Create the clients of ``services`` ((type, name) pairs) now, for calls later.
+
+        A new client waits for the discovery of its service (0.1-0.3 s here): created at the
+        start of a live graph, they are matched while its first episode runs.
+        """
+        for srv_type, name in services:
+            if (srv_type, name) not in self._clients:
+                self._clients[srv_type, name] = self.node.create_client(srv_type, name)
+
     def call(self, srv_type, name: str, request, timeout_s: float = 10.0):
         """Call a service and return its response (ChugoError if none in time).
 

@@ -183,6 +183,19 @@ def mark_bag_end(driver, stamp_ns: int) -> None:
         raise ChugoError(f'bag_recorder refused end_stamp_s: {refused}')
 
 
+def boundary_services(recording: bool) -> list:
+    """Return the (type, name) of the services :func:`next_episode` and the rest call."""
+    from rcl_interfaces.srv import SetParameters
+    from std_srvs.srv import Trigger
+    services = [(Trigger, f'/{name}/reset') for name in CONTROL_NODES]
+    services += [(SetParameters, '/vehicle_sim/set_parameters'),
+                 (Trigger, '/vehicle_sim/reset_episode')]
+    if recording:
+        services += [(SetParameters, '/bag_recorder/set_parameters'),
+                     (Trigger, '/bag_recorder/switch_bag')]
+    return services
+
+
 def reset_episode(driver) -> None:
     """Start the episode whose parameters are set (``/vehicle_sim/reset_episode``)."""
     from std_srvs.srv import Trigger
@@ -268,6 +281,8 @@ class EpisodeGraph:
             self.driver.release_samples()
         else:
             self.supervisor.start('vehicle_sim', sim)
+        if live:      # the services of every boundary, discovered during the first episode
+            self.driver.prepare(boundary_services(self.recording))
         return self.recording
 
     def wait_for_graph(self, settle_s: float = GRAPH_SETTLE_S) -> None:
