@@ -16,12 +16,20 @@ side by side in one run:
    processes on 127.0.0.1; the cluster is started and every worker has imported the
    pipeline before the clock starts (a standing cluster's throughput).
 
+The live-graph figures are the medians of ``--repeats`` rounds (the three live timings of
+each round in turn, all in this one run): this machine's speed moves by up to 1.7× within
+an hour, and one round is one draw of it. ``rtf_with_startup`` is the target's figure: simulated
+s per wall s of a live graph (the control nodes in one ``control_stack`` process, the
+fastest graph with the same recorded streams), start-up included; the fresh graph's is
+``rtf_with_startup_fresh_graph``.
+
 Results: ``bench/results/throughput.json``. Run:
-``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--core-runs 6]
-[--dask-runs 8] [--only-dask | --only-live]`` (``--only-dask`` / ``--only-live``: re-measure
-the Dask figures / the two live-graph figures only and keep the other keys of the file).
-The machine is shared: the load average at start and end is recorded with the figures, and
-the CPU seconds per run (every process of a run), which the load does not change much.
+``nice -n 10 .venv/bin/python bench/throughput.py [--graph-runs 3] [--live-runs 8]
+[--repeats 3] [--core-runs 6] [--dask-runs 8] [--only-dask | --only-live]``
+(``--only-dask`` / ``--only-live``: re-measure the Dask figures / the live-graph figures only
+and keep the other keys of the file). The machine is shared: the load average at start and
+end is recorded with the figures, and the CPU seconds per run (every process of a run),
+which the load does not change much.
 """
 import argparse
 import json
@@ -120,12 +128,10 @@ def time_boundary(n: int) -> dict:
             'rtf_with_startup': round(sum(sims) / wall, 3)}
 
 
-def live_section(n: int, boundary_runs: int | None = None) -> dict:
-    """Return the live-graph keys: ``n`` episodes on one graph, then with the control stack.
-
-    Then the wall time per episode of ``boundary_runs`` (default ``n``) recorded episodes
-    with the control stack (:func:`time_boundary`).
-    """
+def live_round(n: int, boundary_runs: int | None = None) -> dict:
+    """Return one round of the live-graph timings: ``n`` episodes on one graph, then with the
+    control stack, then ``boundary_runs`` (default ``n``) recorded episodes with the control
+    stack (:func:`time_boundary`)."""
     live = time_live(n)
     os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
     try:
@@ -140,8 +146,23 @@ def live_section(n: int, boundary_runs: int | None = None) -> dict:
             'cpu_s_per_run_live_graph': live['cpu_s_per_run'],
             'live_boundary_s': boundary['median_boundary_s'],
             'rtf_with_startup_live_graph_control_stack_long': boundary['rtf_with_startup'],
+            'load_average': round(os.getloadavg()[0], 2),
             'detail': {'live_graph': live, 'live_graph_control_stack': live_stack,
                        'live_boundary': boundary}}
+
+
+def live_section(n: int, boundary_runs: int | None = None, repeats: int = 1) -> dict:
+    """Return the live-graph keys: the medians over ``repeats`` rounds (:func:`live_round`).
+
+    ``detail`` holds the first round's timings, ``live_rounds`` every round's figures.
+    """
+    rounds = [live_round(n, boundary_runs) for _ in range(repeats)]
+    keys = [k for k in rounds[0] if k not in ('detail', 'load_average')]
+    out = {k: round(statistics.median(r[k] for r in rounds), 3) for k in keys}
+    out['rtf_with_startup'] = out['rtf_with_startup_live_graph_control_stack']
+    out['live_rounds'] = [{k: v for k, v in r.items() if k != 'detail'} for r in rounds]
+    out['detail'] = rounds[0]['detail']
+    return out
 
 
 def _children_cpu_s() -> float:
@@ -209,10 +230,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--graph-runs', type=int, default=3)
     parser.add_argument('--core-runs', type=int, default=6)
-    parser.add_argument('--live-runs', type=int, default=4)
+    parser.add_argument('--live-runs', type=int, default=8)
     parser.add_argument('--dask-runs', type=int, default=8)
     parser.add_argument('--boundary-runs', type=int,
                         help='episodes of the boundary timing (default: --live-runs)')
+    parser.add_argument('--repeats', type=int, default=3,
+                        help='rounds of the live-graph timings; their medians are reported')
     only = parser.add_mutually_exclusive_group()
     only.add_argument('--only-dask', action='store_true',
                       help='measure the Dask figures only; keep the rest of the file')
@@ -225,14 +248,15 @@ def main() -> int:
     if args.only_live:
         out = json.loads(path.read_text()) if path.exists() else {'machine': cpu_model()}
         load_start = os.getloadavg()[0]
-        live_keys = live_section(args.live_runs, args.boundary_runs)
+        live_keys = live_section(args.live_runs, args.boundary_runs, args.repeats)
         out['detail'] = {**out.get('detail', {}), **live_keys.pop('detail')}
         out.update(live_keys)
         out['live_load_average'] = [round(load_start, 2), round(os.getloadavg()[0], 2)]
         out['live_machine'] = cpu_model()
         out['live_command'] = ('nice -n 10 .venv/bin/python bench/throughput.py --only-live '
                                f'--live-runs {args.live_runs} --boundary-runs '
-                               f'{args.boundary_runs or args.live_runs}')
+                               f'{args.boundary_runs or args.live_runs} '
+                               f'--repeats {args.repeats}')
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(out, indent=2) + '\n')
         print(json.dumps({k: v for k, v in out.items() if 'detail' not in k}, indent=2))
@@ -248,7 +272,7 @@ def main() -> int:
         return 0
     load_start = os.getloadavg()[0]
     graph = time_graph(args.graph_runs)
-    live_keys = live_section(args.live_runs, args.boundary_runs)
+    live_keys = live_section(args.live_runs, args.boundary_runs, args.repeats)
     live = live_keys['detail']['live_graph']
     core1 = time_core(args.core_runs, 1)
     core2 = time_core(args.core_runs, 2)
@@ -259,7 +283,7 @@ def main() -> int:
         'runs_per_hour_fresh_graph': graph['runs_per_hour'],
         **{k: v for k, v in live_keys.items() if k not in ('detail', 'cpu_s_per_run_live_graph')},
         'runs_per_hour_core': core1['runs_per_hour'],
-        'rtf_with_startup': graph['rtf_with_startup'],
+        'rtf_with_startup_fresh_graph': graph['rtf_with_startup'],
         'rtf_core': core1['rtf'],
         'core_jobs': [[1, core1['runs_per_hour']], [2, core2['runs_per_hour']]],
         'core_jobs_cores_used': [[1, core1['cores_used']], [2, core2['cores_used']]],
@@ -278,7 +302,8 @@ def main() -> int:
         'command': 'nice -n 10 .venv/bin/python bench/throughput.py '
                    f'--graph-runs {args.graph_runs} --live-runs {args.live_runs} '
                    f'--core-runs {args.core_runs} --dask-runs {args.dask_runs} '
-                   f'--boundary-runs {args.boundary_runs or args.live_runs}',
+                   f'--boundary-runs {args.boundary_runs or args.live_runs} '
+                   f'--repeats {args.repeats}',
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + '\n')
