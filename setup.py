@@ -36,7 +36,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            f'{name} = {PACKAGE}.nodes.{name}:main' for name in NODES
-        ] + [f'chugo = {PACKAGE}.cli.main:main'],
+            # chugo_vehicle/console.py: each node's main, then an exit without teardown
+            f'{name} = {PACKAGE}.console:{name}' for name in NODES
+        ] + [f'chugo = {PACKAGE}.console:chugo'],
     },
 )

@@ -129,9 +129,11 @@ def time_boundary(n: int) -> dict:
 
 
 def live_round(n: int, boundary_runs: int | None = None) -> dict:
-    """Return one round of the live-graph timings: ``n`` episodes on one graph, then with the
-    control stack, then ``boundary_runs`` (default ``n``) recorded episodes with the control
-    stack (:func:`time_boundary`)."""
+    """Return one round of the live-graph timings.
+
+    ``n`` episodes on one graph, then with the control stack, then ``boundary_runs``
+    (default ``n``) recorded episodes with the control stack (:func:`time_boundary`).
+    """
     live = time_live(n)
     os.environ[CONTROL_STACK_ENV] = '1'      # the same, the control nodes in one process
     try:
