@@ -1,6 +1,7 @@
 """K(q) and the estimator's pruned trail search give their vectorised oracles' numbers."""
 from pathlib import Path
 
+from hypothesis import given, settings, strategies as st
 from kinematics_oracle import inverse_arrays
 import numpy as np
 import pytest
@@ -56,25 +57,60 @@ def test_repeated_inverse_is_shared_and_read_only():
     assert not first.matrix.flags.writeable
 
 
+def _full_search(trail, pts, sigma_max=None):
+    """Return the projection over every segment (up to sigma_max), as the (m, k, 2) formula."""
+    n = len(trail.points) - 1
+    if sigma_max is not None:
+        n = max(1, int(np.searchsorted(trail.arc, sigma_max, side='right')))
+    a, d = trail.points[:-1][:n], np.diff(trail.points, axis=0)[:n]
+    length2 = np.maximum(np.einsum('ij,ij->i', d, d), 1e-18)
+    rel = pts[:, None, :] - a[None, :, :]
+    u = np.clip(np.einsum('mkj,kj->mk', rel, d) / length2, 0.0, 1.0)
+    nearest = a[None, :, :] + u[..., None] * d[None, :, :]
+    dist = np.hypot(*(pts[:, None, :] - nearest).transpose(2, 0, 1))
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(len(pts))
+    return dist[rows, best], trail.arc[best] + u[rows, best] * np.sqrt(length2[best])
+
+
+def _assert_same(got, want):
+    assert got[0].shape == want[0].shape and got[1].shape == want[1].shape
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
 def test_pruned_projection_equals_the_full_search():
     """The trail projection with far segments pruned gives the full search's answer."""
     rng = np.random.default_rng(5)
     steps = rng.normal([0.003, 0.0], [0.0005, 0.002], (400, 2))
     trail = Trail(np.cumsum(steps, axis=0))
     for _ in range(50):
-        pts = trail.points[rng.integers(0, 400)] + rng.normal(0.0, 0.02, (31, 2))
+        # The spread changes from call to call: the first guess of the pruning limit (the
+        # last call's worst distance) is sometimes too small, and the second pass is tested.
+        pts = trail.points[rng.integers(0, 400)] + rng.normal(
+            0.0, rng.choice([0.0005, 0.005, 0.02, 0.1]), (31, 2))
         sigma_max = float(rng.uniform(0.2, trail.length))
-        got = trail.project(pts, sigma_max=sigma_max)
-        # The full search: every segment up to sigma_max, as the (m, k, 2) formula.
-        n = max(1, int(np.searchsorted(trail.arc, sigma_max, side='right')))
-        a, d = trail.points[:-1][:n], np.diff(trail.points, axis=0)[:n]
-        length2 = np.maximum(np.einsum('ij,ij->i', d, d), 1e-18)
-        rel = pts[:, None, :] - a[None, :, :]
-        u = np.clip(np.einsum('mkj,kj->mk', rel, d) / length2, 0.0, 1.0)
-        nearest = a[None, :, :] + u[..., None] * d[None, :, :]
-        dist = np.hypot(*(pts[:, None, :] - nearest).transpose(2, 0, 1))
-        best = np.argmin(dist, axis=1)
-        rows = np.arange(len(pts))
-        sigma = trail.arc[best] + u[rows, best] * np.sqrt(length2[best])
-        assert np.array_equal(got[0], dist[rows, best])
-        assert np.array_equal(got[1], sigma)
+        _assert_same(trail.project(pts, sigma_max=sigma_max),
+                     _full_search(trail, pts, sigma_max))
+        one = pts[:1]
+        _assert_same(trail.project(one, sigma_max=sigma_max),
+                     _full_search(trail, one, sigma_max))
+        _assert_same(trail.project(one[0]), _full_search(trail, one))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), spread=st.sampled_from([0.0, 1e-4, 0.01, 0.3]),
+       points=st.sampled_from([1, 2, 8, 32]), turn=st.floats(0.0, 0.2))
+def test_projection_equals_the_full_search_on_curled_trails(seed, spread, points, turn):
+    """Exact on trails that turn back on themselves, with ties, repeats and far points."""
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.normal(turn, 0.05, 120))
+    steps = 0.003 * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    steps[rng.integers(0, 120, 5)] = 0.0            # repeated points (zero-length segments)
+    trail = Trail(np.cumsum(steps, axis=0))
+    for _ in range(4):
+        base = trail.points[rng.integers(0, len(trail.points), points)]
+        pts = base + rng.normal(0.0, spread, (points, 2))
+        pts[0] = trail.points[rng.integers(0, len(trail.points))]   # on a vertex: ties
+        for sigma_max in (None, float(rng.uniform(0.0, trail.length))):
+            _assert_same(trail.project(pts, sigma_max=sigma_max),
+                         _full_search(trail, pts, sigma_max))

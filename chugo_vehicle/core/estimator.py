@@ -286,7 +286,7 @@ class ConfigurationEstimator:
         check = trail.at(np.append(cand, sigma))
         check[:, 0] += rear_x
         check[:, 1] += rear_z
-        dist, _ = trail.project(check, sigma_max=sigma)
+        dist, on_trail = trail.project(check, sigma_max=sigma)
         here = float(dist[-1])
         dist = dist[:-1]
         cost = (dist / s.geometry_sigma_m) ** 2 + ((cand - sigma) / s.odometry_sigma_m) ** 2
@@ -308,10 +308,16 @@ class ConfigurationEstimator:
         off_x, off_z = self._front_offset_xz(theta_a, theta_b)
         # The rear axle's trail point (the trail up to M does not change below, so this is
         # also where α_rear is read).
-        _, sigma_rear = trail.project(np.array([[mx + rear_x, mz + rear_z]]), sigma_max=best)
+        rear = (mx + rear_x, mz + rear_z)
+        if best == sigma and rear == (float(check[-1, 0]), float(check[-1, 1])):
+            # The check's last row projected this very point on the same segments already
+            # (a projection's rows are independent): the same number, not searched twice.
+            sigma_rear = float(on_trail[-1])
+        else:
+            sigma_rear = float(trail.project(np.array([rear]), sigma_max=best)[1][0])
         ax, az = mx, mz
         if s.rear_anchor > 0.0:
-            rx, rz = trail.at_xz(float(sigma_rear[0]))
+            rx, rz = trail.at_xz(sigma_rear)
             k = s.rear_anchor
             ax, az = mx + k * (rx - rear_x - mx), mz + k * (rz - rear_z - mz)
         front = (ax + off_x, az + off_z)
@@ -349,9 +355,9 @@ class ConfigurationEstimator:
             alpha_middle = trail.tangent(best + lead, half)
             alpha_middle = self._straight_tangent(best + lead, half, s.straight_middle_m,
                                                   alpha_middle)
-        alpha_rear = self._corner_tangent(float(sigma_rear[0]), forward and s.corner_rear)
+        alpha_rear = self._corner_tangent(sigma_rear, forward and s.corner_rear)
         if alpha_rear is None:
-            at = float(sigma_rear[0]) + lead * s.rear_lead
+            at = sigma_rear + lead * s.rear_lead
             alpha_rear = self._straight_tangent(at, half, s.straight_rear_m,
                                                 trail.tangent(at, half))
         _, sigma_front = trail.project(np.array([front]))
@@ -376,7 +382,7 @@ class ConfigurationEstimator:
         self._alpha = [min(max(a, -bound), bound)
                        for a in (alpha_rear, alpha_middle, alpha_front)]
         # Keep the trail short: history behind the rear axle only.
-        shift = trail.prune_before(float(sigma_rear[0]) - s.history_m)
+        shift = trail.prune_before(sigma_rear - s.history_m)
         self._sigma_m -= shift
         return self._estimate(theta_a, theta_b, speed, correction)
 

@@ -16,10 +16,12 @@ import numpy as np
 PRUNE_MIN_SEGMENTS = 48
 #: ... and at least this many points (one point against every segment is cheap already).
 PRUNE_MIN_POINTS = 8
-#: Closest segments (by bounding box) whose distances bound the search.
-PRUNE_SEED_SEGMENTS = 6
 #: Rounding margin of the pruning bound [m].
 PRUNE_MARGIN_M = 1e-9
+#: The pruning's first guess of the worst nearest distance: this times the last call's, plus
+#: the floor [m] (a wrong guess costs a second pass, never a different answer).
+PRUNE_LIMIT_GAIN = 1.5
+PRUNE_LIMIT_FLOOR_M = 0.002
 #: Row indices for project()'s gather (allocated once).
 _ROWS = np.arange(64)
 
@@ -38,8 +40,10 @@ class Trail:
         self._cap = max(2 * n, 64)
         cap = self._cap
         self._buf_px, self._buf_pz, self._buf_arc = np.empty(cap), np.empty(cap), np.empty(cap)
-        # Per segment k (points k, k + 1): direction, length, squared length, bounding box.
+        # Per segment k (points k, k + 1): direction, length, squared length, and its
+        # bounding box as (min x, min z, −max x, −max z) for project()'s pruning.
         self._buf_seg = np.empty((9, cap))
+        self._limit_m = PRUNE_LIMIT_FLOOR_M
         self._lo, self._hi = 0, n
         self._buf_px[:n] = pts[:, 0]
         self._buf_pz[:n] = pts[:, 1]
@@ -58,9 +62,9 @@ class Trail:
         b[3, k:m] = length2
         b[4, k:m] = np.sqrt(length2)
         b[5, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
-        b[6, k:m] = np.maximum(px[k:m], px[k + 1:m + 1])
-        b[7, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
-        b[8, k:m] = np.maximum(pz[k:m], pz[k + 1:m + 1])
+        b[6, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
+        b[7, k:m] = -np.maximum(px[k:m], px[k + 1:m + 1])
+        b[8, k:m] = -np.maximum(pz[k:m], pz[k + 1:m + 1])
 
     def _rebase(self):
         """Recompute the arc length from the first point (zero there) and refresh the views."""
@@ -80,9 +84,7 @@ class Trail:
         self._ax, self._az = self._px[:-1], self._pz[:-1]
         self._dx, self._dz, self.seg_len, self._length2, self._sqrt_length2 = \
             b[0, lo:hi - 1], b[1, lo:hi - 1], b[2, lo:hi - 1], b[3, lo:hi - 1], b[4, lo:hi - 1]
-        # Segment bounding boxes, for pruning in project().
-        self._bx0, self._bx1, self._bz0, self._bz1 = \
-            b[5, lo:hi - 1], b[6, lo:hi - 1], b[7, lo:hi - 1], b[8, lo:hi - 1]
+        self._box = b[5:9, lo:hi - 1]
 
     @property
     def points(self) -> np.ndarray:
@@ -213,48 +215,88 @@ class Trail:
         return phi, math.sqrt(max(spread, 0.0) / len(x))
 
     def project(self, points: np.ndarray, sigma_max: float | None = None):
-        """Return (distance, arc length) of the nearest trail point for each of ``points``."""
+        """Return (distance, arc length) of the nearest trail point for each of ``points``.
+
+        The nearest segment of a point is the first one at the least distance (numpy's
+        argmin), among the segments that start before ``sigma_max`` if it is given. Every
+        path below evaluates the same per-segment formula, elementwise, on a set of segments
+        that holds each point's nearest one and all that tie with it, in trail order: the
+        numbers are the full search's, only fewer of them are computed.
+        """
         pts = points if points.ndim == 2 else np.atleast_2d(points)
-        ax, az, dx, dz = self._ax, self._az, self._dx, self._dz
-        length2 = self._length2
-        sqrt_length2 = self._sqrt_length2
-        n = len(dx)
+        n = len(self._dx)
         if sigma_max is not None:
             n = max(1, int(self.arc.searchsorted(sigma_max, 'right')))
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        index = None
+        if len(pts) == 1:
+            return self._project_one(float(pts[0, 0]), float(pts[0, 1]), n)
         if n > PRUNE_MIN_SEGMENTS and len(pts) >= PRUNE_MIN_POINTS:
-            index = self._near_segments(pts, n)
-            ax, az, dx, dz = ax[index], az[index], dx[index], dz[index]
-            length2 = length2[index]
-        elif n < len(dx):
-            ax, az, dx, dz, length2 = ax[:n], az[:n], dx[:n], dz[:n], length2[:n]
+            return self._project_near(pts, n)
+        return self._project_range(pts, 0, n)[:2]
+
+    def _project_range(self, pts: np.ndarray, i: int, j: int):
+        """Project ``pts`` on segments ``i`` to ``j - 1``; also return the worst distance."""
+        ax, az, dx, dz = self._ax[i:j], self._az[i:j], self._dx[i:j], self._dz[i:j]
+        qx, qz = pts[:, 0:1], pts[:, 1:2]
         # Same operations, per component, as the (m, k, 2) form: identical numbers
         # (minimum/maximum are np.clip's values for the finite numbers here, at less cost).
-        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0), 1.0)
+        u = ((qx - ax) * dx + (qz - az) * dz)
+        u /= self._length2[i:j]
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
         dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
-        local = np.argmin(dist, axis=1)
-        rows = _ROWS[:pts.shape[0]] if pts.shape[0] <= len(_ROWS) else np.arange(pts.shape[0])
-        best = local if index is None else index[local]
-        sigma = self.arc[best] + u[rows, local] * sqrt_length2[best]
-        return dist[rows, local], sigma
+        local = dist.argmin(axis=1)
+        rows = _ROWS[:len(pts)] if len(pts) <= len(_ROWS) else np.arange(len(pts))
+        near = dist[rows, local]
+        best = local + i
+        sigma = self.arc[best] + u[rows, local] * self._sqrt_length2[best]
+        return near, sigma, float(near.max())
 
-    def _near_segments(self, pts: np.ndarray, n: int) -> np.ndarray:
-        """Return, in order, the indices (< n) of every segment that can be nearest to a point.
+    def _project_one(self, qx: float, qz: float, n: int):
+        """Project one point on the first ``n`` segments (1-D arrays, the same numbers)."""
+        ax, az, dx, dz = self._ax[:n], self._az[:n], self._dx[:n], self._dz[:n]
+        u = (qx - ax) * dx
+        u += (qz - az) * dz
+        u /= self._length2[:n]
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        ex = u * dx
+        ex += ax
+        np.subtract(qx, ex, out=ex)
+        ez = u * dz
+        ez += az
+        np.subtract(qz, ez, out=ez)
+        dist = np.hypot(ex, ez, out=ex)
+        k = int(dist.argmin())
+        sigma = self.arc[k:k + 1] + u[k:k + 1] * self._sqrt_length2[k:k + 1]
+        return dist[k:k + 1].copy(), sigma
 
-        Exact pruning: a segment whose bounding box is farther from the points' bounding box
-        than the worst nearest distance over a few close segments cannot be the nearest one
-        of any point (a margin covers rounding), so :meth:`project` gives the same answer.
+    def _project_near(self, pts: np.ndarray, n: int):
+        """Project ``pts`` (several) on the first ``n`` segments, skipping far ones exactly.
+
+        A segment whose bounding box is farther (along x or z) from the points' bounding box
+        than ``limit`` is nearer to none of them than ``limit``. So if every point's nearest
+        distance among the remaining segments is within ``limit``, those hold every point's
+        nearest segment and its ties (a margin covers rounding), and the answer is the full
+        search's. Else the worst of those distances bounds every point's true nearest
+        distance, and a second pass with it as ``limit`` is exact. ``limit`` starts from the
+        last call's worst distance (it moves little between updates); it changes only how
+        many segments are evaluated, never a result.
         """
-        qx0, qz0 = pts.min(axis=0)
-        qx1, qz1 = pts.max(axis=0)
-        gap_x = np.maximum(np.maximum(self._bx0[:n] - qx1, qx0 - self._bx1[:n]), 0.0)
-        gap_z = np.maximum(np.maximum(self._bz0[:n] - qz1, qz0 - self._bz1[:n]), 0.0)
-        bound = np.hypot(gap_x, gap_z)
-        seed = np.argpartition(bound, PRUNE_SEED_SEGMENTS)[:PRUNE_SEED_SEGMENTS]
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        ax, az, dx, dz = self._ax[seed], self._az[seed], self._dx[seed], self._dz[seed]
-        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed],
-                                  0.0), 1.0)
-        worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
-        return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
+        ext = np.concatenate((pts, -pts), axis=1).max(axis=0)[:, None]
+        # Per segment: the largest gap along x or z (<= 0 where the boxes overlap).
+        gap = (self._box[:, :n] - ext).max(axis=0)
+        limit = self._limit_m
+        for _ in range(2):
+            near = np.flatnonzero(gap <= limit + PRUNE_MARGIN_M)
+            if len(near):
+                i, j = int(near[0]), int(near[-1]) + 1
+            else:
+                i = int(gap.argmin())
+                j = i + 1
+            # Segments i to j - 1 include every segment within limit (and maybe more).
+            dist, sigma, worst = self._project_range(pts, i, j)
+            if worst <= limit:
+                break
+            limit = worst
+        self._limit_m = PRUNE_LIMIT_GAIN * worst + PRUNE_LIMIT_FLOOR_M
+        return dist, sigma
