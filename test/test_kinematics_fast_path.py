@@ -41,7 +41,10 @@ def test_inverse_is_bit_identical_to_the_vectorised_oracle(min_cos):
         assert np.array_equal(batch_k, matrices)
         assert np.array_equal(batch_near, near) and np.array_equal(batch_min, min_abs)
         for i, row in enumerate(batch):
-            single = kin.inverse(BodyConfiguration.from_sequence(row))
+            q = BodyConfiguration.from_sequence(row)
+            # Before inverse(q): group_ratios computes them itself (no K, no memo).
+            assert list(kin.group_ratios(q).values()) == list(ratios[i])
+            single = kin.inverse(q)
             assert np.array_equal(single.matrix, matrices[i])
             assert list(single.group_ratios.values()) == list(ratios[i])
             assert single.near_singular == bool(near[i])
@@ -114,3 +117,29 @@ def test_projection_equals_the_full_search_on_curled_trails(seed, spread, points
         for sigma_max in (None, float(rng.uniform(0.0, trail.length))):
             _assert_same(trail.project(pts, sigma_max=sigma_max),
                          _full_search(trail, pts, sigma_max))
+
+
+def test_appended_trail_and_its_float_lookups_match_the_array_forms():
+    """Points appended one by one give the trail built at once; at_xz and at_shifted give at's."""
+    rng = np.random.default_rng(11)
+    points = np.cumsum(rng.normal([0.003, 0.001], [0.001, 0.002], (300, 2)), axis=0)
+    points[40] = points[39]                     # a zero-length segment
+    whole = Trail(points)
+    grown = Trail(points[:2])
+    for p in points[2:]:
+        grown.append((float(p[0]), float(p[1])))
+        grown.at_xz(0.5 * grown.length)          # lookups between appends keep their lists
+    assert np.array_equal(grown.arc, whole.arc) and np.array_equal(grown.points, whole.points)
+    assert np.array_equal(grown.seg_len, whole.seg_len)
+    for trail in (whole, grown):
+        shift = trail.prune_before(0.1)
+        assert shift > 0.0
+        sigma = np.concatenate([rng.uniform(-0.1, trail.length + 0.1, 200), trail.arc,
+                                [0.0, trail.length]])
+        want = trail.at(sigma)
+        got = np.array([trail.at_xz(float(s)) for s in sigma])
+        assert np.array_equal(got, want)
+        assert np.array_equal(trail.at_shifted(sigma, 0.01, -0.02),
+                              np.stack([want[:, 0] + 0.01, want[:, 1] - 0.02], axis=-1))
+        pts = trail.points[::7] + rng.normal(0.0, 0.005, (len(trail.points[::7]), 2))
+        _assert_same(trail.project(pts), _full_search(trail, pts))

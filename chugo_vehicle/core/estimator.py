@@ -281,11 +281,13 @@ class ConfigurationEstimator:
         sigma = min(max(self._sigma_m + speed * dt, 0.0), trail.length)
         # 3. Rear-link check: R = M + rear offset must lie on the trail behind M.
         rear_x, rear_z = self._rotate_xz(self._rear_xz, theta_b)
-        cand = np.minimum(np.maximum(sigma + self._offsets, 0.0), trail.length)
         # The candidates and M's own odometric position (last row) in one projection.
-        check = trail.at(np.append(cand, sigma))
-        check[:, 0] += rear_x
-        check[:, 1] += rear_z
+        where = np.empty(len(self._offsets) + 1)
+        cand = where[:-1]
+        np.add(sigma, self._offsets, out=cand)
+        np.minimum(np.maximum(cand, 0.0, out=cand), trail.length, out=cand)
+        where[-1] = sigma
+        check = trail.at_shifted(where, rear_x, rear_z)
         dist, on_trail = trail.project(check, sigma_max=sigma)
         here = float(dist[-1])
         dist = dist[:-1]

@@ -213,6 +213,26 @@ class Kinematics:
         group across the joint. ``test/kinematics_oracle.py`` keeps the vectorised form the
         test compares against, bit for bit.
         """
+        k_rear, k_front, min_cos, c, s, c2, s2 = self._ratios_scalar(theta_a, theta_b, a_r,
+                                                                     a_m, a_f)
+        ratios = [k_rear, 1.0, k_front]
+        # Horizontal x of every wheel relative to the reference axle.
+        same_x = self._s_wx * c - self._s_wz * s
+        jx0, jz0 = self._s_joint
+        joint_x = jx0 * c - jz0 * s
+        rel_x = self._s_rel_wx * c2 - self._s_rel_wz * s2
+        x_h = np.where(self._s_on_other, joint_x + rel_x, same_x)
+        matrix = np.empty((self._n, 3))
+        matrix[:, 0] = self._s_col0 * np.array(ratios)[self._group_index]
+        matrix[:, 1] = self._s_col1
+        matrix[:, 2] = self._sign_over_r * (self._s_neg_y_dx + x_h * self._dy)
+        return matrix, ratios, min_cos
+
+    def _ratios_scalar(self, theta_a, theta_b, a_r, a_m, a_f):
+        """Return (k_rear, k_front, min_abs_cos) and the links' cos, sin (anchor, other).
+
+        The group ratios of :meth:`_inverse_scalar` (its first part), without K's rows.
+        """
         cos, sin = math.cos, math.sin
         phi_rear_link = theta_b
         phi_front_link = theta_b + theta_a
@@ -246,17 +266,7 @@ class Kinematics:
             k_rear, k_front = k_other, k_far
         else:
             k_rear, k_front = k_far, k_other
-        ratios = [float(k_rear), 1.0, float(k_front)]
-        # Horizontal x of every wheel relative to the reference axle.
-        same_x = self._s_wx * c - self._s_wz * s
-        joint_x = jx0 * c - jz0 * s
-        rel_x = self._s_rel_wx * c2 - self._s_rel_wz * s2
-        x_h = np.where(self._s_on_other, joint_x + rel_x, same_x)
-        matrix = np.empty((self._n, 3))
-        matrix[:, 0] = self._s_col0 * np.array(ratios)[self._group_index]
-        matrix[:, 1] = self._s_col1
-        matrix[:, 2] = self._sign_over_r * (self._s_neg_y_dx + x_h * self._dy)
-        return matrix, ratios, float(min_cos)
+        return float(k_rear), float(k_front), float(min_cos), c, s, c2, s2
 
     def inverse(self, q: BodyConfiguration) -> InverseResult:
         """Return K(q) (eq. 16, corrected) with its singularity flag.
@@ -323,5 +333,17 @@ class Kinematics:
         return self.forward(q, model) @ omega
 
     def group_ratios(self, q: BodyConfiguration) -> dict:
-        """Return each group's axle speed per unit reference speed, k_g(q)."""
-        return self.inverse(q).group_ratios
+        """Return each group's axle speed per unit reference speed, k_g(q).
+
+        The numbers of ``inverse(q).group_ratios`` (the same code), without building K.
+
+        :raises ChugoError: if q has a non-finite value.
+        """
+        key = (q.theta_a, q.theta_b, q.alpha_rear, q.alpha_middle, q.alpha_front)
+        memo = self._memo
+        if memo is not None and memo[0] == key:
+            return memo[1].group_ratios
+        if not all(math.isfinite(v) for v in key):
+            raise ChugoError(f'non-finite body configuration {q}')
+        k_rear, k_front, *_ = self._ratios_scalar(*(float(v) for v in key))
+        return dict(zip(GROUPS, (k_rear, 1.0, k_front)))

@@ -23,6 +23,10 @@ _UNOBSERVED_TWIST = (0.0, 0.0, 1e3, 1e3, 1e3, 0.0)
 _POSE_BLOCK = np.ix_(_POSE_AXES, _POSE_AXES)
 _TWIST_BLOCK = np.ix_(_TWIST_AXES, _TWIST_AXES)
 _EYE3 = np.eye(3)
+#: The covariances' fixed entries: 1e3 on the axes a planar step neither moves nor observes
+#: (roll and pitch of the pose), zero elsewhere outside the blocks above.
+_POSE_COVARIANCE = np.diag([0.0, 0.0, 0.0, 1e3, 1e3, 0.0])
+_TWIST_COVARIANCE = np.diag(_UNOBSERVED_TWIST)
 
 
 @dataclass(frozen=True)
@@ -59,8 +63,8 @@ class ConfigurationOdometry:
 
     def reset(self) -> None:
         """Return to the origin with zero uncertainty."""
-        self._pose = np.zeros(4)                    # x, y, z, yaw
-        self._pose_cov = np.zeros((6, 6))
+        self._pose = [0.0, 0.0, 0.0, 0.0]          # x, y, z, yaw
+        self._pose_cov = np.zeros((4, 4))          # of x, y, z, yaw (_POSE_AXES)
         self._t = None
 
     def update(self, t_s: float, wheel_velocities: Sequence[float],
@@ -80,7 +84,8 @@ class ConfigurationOdometry:
         if not exact:
             ktk_inv = np.linalg.pinv(ktk)
         twist = ktk_inv @ (k.T @ omega)
-        if not np.all(np.isfinite(twist)):
+        v_fwd, v_lat, yaw_rate = twist.tolist()
+        if not (math.isfinite(v_fwd) and math.isfinite(v_lat) and math.isfinite(yaw_rate)):
             raise ChugoError('odometry: non-finite twist')
         n = k.shape[0]
         residual = k @ twist - omega
@@ -88,7 +93,6 @@ class ConfigurationOdometry:
         cov3 = sigma2 * ktk_inv
         alpha = 0.0 if self.model is ReferenceModel.FIXED else q.alpha_middle
         yaw = self._pose[3]
-        v_fwd, v_lat, yaw_rate = (float(v) for v in twist)
         cos_a, sin_a = math.cos(alpha), math.sin(alpha)
         vx = v_fwd * cos_a
         vz = v_fwd * sin_a
@@ -105,13 +109,12 @@ class ConfigurationOdometry:
             # Planar Jacobian of the pose step w.r.t. the twist: rows x, y, z, yaw of G.
             g = np.array([[cos_a * c * dt, -s * dt, 0.0], [cos_a * s * dt, c * dt, 0.0],
                           [sin_a * dt, 0.0, 0.0], [0.0, 0.0, dt]])
-            self._pose_cov[_POSE_BLOCK] += g @ cov3 @ g.T
-        twist_cov = np.diag(_UNOBSERVED_TWIST)
+            self._pose_cov += g @ cov3 @ g.T
+        twist_cov = _TWIST_COVARIANCE.copy()
         twist_cov[_TWIST_BLOCK] = cov3
-        pose_cov = self._pose_cov.copy()
-        pose_cov[3, 3] = pose_cov[4, 4] = 1e3
-        return OdometryState(x_m=float(self._pose[0]), y_m=float(self._pose[1]),
-                             z_m=float(self._pose[2]),
+        pose_cov = _POSE_COVARIANCE.copy()
+        pose_cov[_POSE_BLOCK] = self._pose_cov
+        return OdometryState(x_m=self._pose[0], y_m=self._pose[1], z_m=self._pose[2],
                              yaw_rad=float(math.remainder(self._pose[3], 2 * math.pi)),
                              twist=twist, velocity_xyz=np.array([vx, v_lat, vz]),
                              pose_covariance=pose_cov, twist_covariance=twist_cov)

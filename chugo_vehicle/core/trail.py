@@ -7,6 +7,7 @@ asks of it several times per update.
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 import math
 
 import numpy as np
@@ -44,6 +45,8 @@ class Trail:
         # bounding box as (min x, min z, −max x, −max z) for project()'s pruning.
         self._buf_seg = np.empty((9, cap))
         self._limit_m = PRUNE_LIMIT_FLOOR_M
+        # (arc, x, z) of the live points as lists, for at_xz(); None until asked for.
+        self._lists = None
         self._lo, self._hi = 0, n
         self._buf_px[:n] = pts[:, 0]
         self._buf_pz[:n] = pts[:, 1]
@@ -109,11 +112,21 @@ class Trail:
         hi = self._hi
         px, pz = self._buf_px, self._buf_pz
         px[hi], pz[hi] = point[0], point[1]
-        self._fill_segments(hi - 1, px[hi:hi + 1] - px[hi - 1:hi],
-                            pz[hi:hi + 1] - pz[hi - 1:hi])
-        self._buf_arc[hi] = self._buf_arc[hi - 1] + self._buf_seg[2, hi - 1]
+        # _fill_segments' operations for the one new segment, on floats: the same IEEE
+        # operations (np.hypot as there, not math.hypot, whose rounding differs).
+        x0, z0, x1, z1 = float(px[hi - 1]), float(pz[hi - 1]), float(px[hi]), float(pz[hi])
+        dx, dz = x1 - x0, z1 - z0
+        seg_len = float(np.hypot(dx, dz))
+        length2 = max(dx * dx + dz * dz, 1e-18)
+        self._buf_seg[:, hi - 1] = (dx, dz, seg_len, length2, math.sqrt(length2),
+                                    min(x0, x1), min(z0, z1), -max(x0, x1), -max(z0, z1))
+        arc = float(self._buf_arc[hi - 1]) + seg_len
+        self._buf_arc[hi] = arc
         self._hi = hi + 1
         self._views()
+        if self._lists is not None:
+            for values, value in zip(self._lists, (arc, x1, z1)):
+                values.append(value)
 
     def _compact(self):
         """Move the live points to the start of the buffers (growing them if half full)."""
@@ -138,6 +151,10 @@ class Trail:
         shift = float(self.arc[keep])
         self._lo += keep
         self._rebase()
+        if self._lists is not None:
+            _, xs, zs = self._lists
+            del xs[:keep], zs[:keep]
+            self._lists = (self.arc.tolist(), xs, zs)       # every arc length moved
         return shift
 
     def at(self, sigma):
@@ -147,28 +164,39 @@ class Trail:
         z = np.interp(sigma, self.arc, self._pz)
         return np.stack([x, z], axis=-1)
 
+    def at_shifted(self, sigma: np.ndarray, dx: float, dz: float) -> np.ndarray:
+        """Return ``at(sigma) + (dx, dz)``, (n, 2), built in place (the same numbers)."""
+        sigma = np.minimum(np.maximum(sigma, 0.0), self._length)
+        out = np.empty((len(sigma), 2))
+        np.add(np.interp(sigma, self.arc, self._px), dx, out=out[:, 0])
+        np.add(np.interp(sigma, self.arc, self._pz), dz, out=out[:, 1])
+        return out
+
     def at_xz(self, sigma: float) -> tuple[float, float]:
         """Return the point at one arc length as floats (as :meth:`at`, the same numbers).
 
         np.interp's formula, ``slope·(s − arc[j]) + p[j]`` on the segment with
         ``arc[j] ≤ s < arc[j + 1]``, on floats: one search instead of two interpolations.
+        The search runs on list copies of the arrays (the same floats; ``bisect_right`` is
+        ``searchsorted(side='right')`` on sorted values), kept while the trail is unchanged.
         """
         sigma = min(max(sigma, 0.0), self._length)
-        arc = self.arc
-        j = int(arc.searchsorted(sigma, 'right')) - 1
+        lists = self._lists
+        if lists is None:
+            lists = self._lists = (self.arc.tolist(), self._px.tolist(), self._pz.tolist())
+        arc, px, pz = lists
+        j = bisect_right(arc, sigma) - 1
         if j >= len(arc) - 1:
-            return float(self._px[-1]), float(self._pz[-1])
-        lo = self._lo + j
-        px, pz, ab = self._buf_px, self._buf_pz, self._buf_arc
-        a0 = float(ab[lo])
-        span = float(ab[lo + 1]) - a0
-        x0, z0 = float(px[lo]), float(pz[lo])
+            return px[-1], pz[-1]
+        a0, a1 = arc[j], arc[j + 1]
+        span = a1 - a0
+        x0, z0, x1, z1 = px[j], pz[j], px[j + 1], pz[j + 1]
         u = sigma - a0
-        x = (float(px[lo + 1]) - x0) / span * u + x0
-        z = (float(pz[lo + 1]) - z0) / span * u + z0
+        x = (x1 - x0) / span * u + x0
+        z = (z1 - z0) / span * u + z0
         if x != x or z != z:       # np.interp's fallback from the segment's far end
-            x = (float(px[lo + 1]) - x0) / span * (sigma - float(ab[lo + 1])) + float(px[lo + 1])
-            z = (float(pz[lo + 1]) - z0) / span * (sigma - float(ab[lo + 1])) + float(pz[lo + 1])
+            x = (x1 - x0) / span * (sigma - a1) + x1
+            z = (z1 - z0) / span * (sigma - a1) + z1
         return x, z
 
     def tangent(self, sigma: float, half_chord: float) -> float:
