@@ -204,8 +204,8 @@ class BodyEstimator(Node):
         except ChugoError as exc:
             self.diag.drop('estimator_rejected', str(exc))
             return
-        values = q.as_array()
-        rates = [f.update(t, float(v))[1] for f, v in zip(self._rates, values)]
+        values = [q.theta_a, q.theta_b, q.alpha_rear, q.alpha_middle, q.alpha_front]
+        rates = [f.update(t, v)[1] for f, v in zip(self._rates, values)]
         rates[0] = joints[2]
         out = self._config_msg
         out.header.stamp = header.stamp
@@ -244,12 +244,11 @@ class BodyEstimator(Node):
         msg.pose.covariance = odom.pose_covariance.ravel()
         # Twist in the child frame (base_link pitches with the rear body, θb): the middle
         # axle moves along α_middle, i.e. at α_middle − θb from base_link's x axis.
-        v_fwd, v_lat, _ = odom.twist
+        v_fwd, v_lat, yaw_rate = odom.twist.tolist()
         rel = self._alpha_middle - theta_b
         lin = msg.twist.twist.linear
-        lin.x, lin.y, lin.z = (float(v_fwd * math.cos(rel)), float(v_lat),
-                               float(v_fwd * math.sin(rel)))
-        msg.twist.twist.angular.z = float(odom.twist[2])
+        lin.x, lin.y, lin.z = v_fwd * math.cos(rel), v_lat, v_fwd * math.sin(rel)
+        msg.twist.twist.angular.z = yaw_rate
         msg.twist.covariance = odom.twist_covariance.ravel()
         return msg
 
