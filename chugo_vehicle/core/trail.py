@@ -88,6 +88,8 @@ class Trail:
         self._dx, self._dz, self.seg_len, self._length2, self._sqrt_length2 = \
             b[0, lo:hi - 1], b[1, lo:hi - 1], b[2, lo:hi - 1], b[3, lo:hi - 1], b[4, lo:hi - 1]
         self._box = b[5:9, lo:hi - 1]
+        # tangent()'s answers for this state of the trail (an update asks for some twice).
+        self._tangents = {}
 
     @property
     def points(self) -> np.ndarray:
@@ -201,6 +203,10 @@ class Trail:
 
     def tangent(self, sigma: float, half_chord: float) -> float:
         """Return the direction [rad] of the chord centred on ``sigma``."""
+        key = (sigma, half_chord)
+        known = self._tangents.get(key)
+        if known is not None:
+            return known
         length = self._length
         lo = max(0.0, sigma - half_chord)
         hi = min(length, sigma + half_chord)
@@ -208,7 +214,10 @@ class Trail:
             lo, hi = max(0.0, length - 2 * half_chord), length
         ax, az = self.at_xz(lo)
         bx, bz = self.at_xz(hi)
-        return math.atan2(bz - az, bx - ax)
+        phi = math.atan2(bz - az, bx - ax)
+        if sigma and half_chord:     # not for a zero: 0.0 and -0.0 are one key
+            self._tangents[key] = phi
+        return phi
 
     def line_fit(self, lo: float, hi: float, end=None) -> tuple[float, float]:
         """Return (direction [rad], RMS distance [m]) of the line fitted to the trail on [lo, hi].
