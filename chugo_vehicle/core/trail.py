@@ -286,7 +286,7 @@ class Trail:
         near = dist[rows, local]
         best = local + i
         sigma = self.arc[best] + u[rows, local] * self._sqrt_length2[best]
-        return near, sigma, float(near.max())
+        return near, sigma, float(near.max()) if len(near) else 0.0
 
     def _project_one(self, qx: float, qz: float, n: int):
         """Project one point on the first ``n`` segments (1-D arrays, the same numbers)."""
