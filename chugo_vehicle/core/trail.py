@@ -23,8 +23,8 @@ PRUNE_MARGIN_M = 1e-9
 #: the floor [m] (a wrong guess costs a second pass, never a different answer).
 PRUNE_LIMIT_GAIN = 1.5
 PRUNE_LIMIT_FLOOR_M = 0.002
-#: Row indices for project()'s gather (allocated once).
-_ROWS = np.arange(64)
+#: (point, segment) index arrays of _project_range's flat layout, by (points, segments).
+_FLAT = {}
 
 
 class Trail:
@@ -41,9 +41,10 @@ class Trail:
         self._cap = max(2 * n, 64)
         cap = self._cap
         self._buf_px, self._buf_pz, self._buf_arc = np.empty(cap), np.empty(cap), np.empty(cap)
-        # Per segment k (points k, k + 1): direction, length, squared length, and its
-        # bounding box as (min x, min z, −max x, −max z) for project()'s pruning.
-        self._buf_seg = np.empty((9, cap))
+        # Per segment k (points k, k + 1), one row each: start x, z, direction x, z, squared
+        # length, length, its square root (as computed), and the bounding box as
+        # (min x, min z, −max x, −max z) for project()'s pruning.
+        self._buf_seg = np.empty((11, cap))
         self._limit_m = PRUNE_LIMIT_FLOOR_M
         # (arc, x, z) of the live points as lists, for at_xz(); None until asked for.
         self._lists = None
@@ -58,23 +59,25 @@ class Trail:
         """Write the segment arrays from index ``k`` on, for the directions ``dx``, ``dz``."""
         m = k + len(dx)
         px, pz, b = self._buf_px, self._buf_pz, self._buf_seg
-        b[0, k:m] = dx
-        b[1, k:m] = dz
-        b[2, k:m] = np.hypot(dx, dz)
-        length2 = np.maximum(b[0, k:m] * b[0, k:m] + b[1, k:m] * b[1, k:m], 1e-18)
-        b[3, k:m] = length2
-        b[4, k:m] = np.sqrt(length2)
-        b[5, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
-        b[6, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
-        b[7, k:m] = -np.maximum(px[k:m], px[k + 1:m + 1])
-        b[8, k:m] = -np.maximum(pz[k:m], pz[k + 1:m + 1])
+        b[0, k:m] = px[k:m]
+        b[1, k:m] = pz[k:m]
+        b[2, k:m] = dx
+        b[3, k:m] = dz
+        length2 = np.maximum(b[2, k:m] * b[2, k:m] + b[3, k:m] * b[3, k:m], 1e-18)
+        b[4, k:m] = length2
+        b[5, k:m] = np.hypot(dx, dz)
+        b[6, k:m] = np.sqrt(length2)
+        b[7, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
+        b[8, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
+        b[9, k:m] = -np.maximum(px[k:m], px[k + 1:m + 1])
+        b[10, k:m] = -np.maximum(pz[k:m], pz[k + 1:m + 1])
 
     def _rebase(self):
         """Recompute the arc length from the first point (zero there) and refresh the views."""
         lo, hi = self._lo, self._hi
         arc = self._buf_arc
         arc[lo] = 0.0
-        np.cumsum(self._buf_seg[2, lo:hi - 1], out=arc[lo + 1:hi])
+        np.cumsum(self._buf_seg[5, lo:hi - 1], out=arc[lo + 1:hi])
         self._views()
 
     def _views(self):
@@ -84,10 +87,10 @@ class Trail:
         self._length = float(self.arc[-1])
         self._px = self._buf_px[lo:hi]
         self._pz = self._buf_pz[lo:hi]
-        self._ax, self._az = self._px[:-1], self._pz[:-1]
-        self._dx, self._dz, self.seg_len, self._length2, self._sqrt_length2 = \
-            b[0, lo:hi - 1], b[1, lo:hi - 1], b[2, lo:hi - 1], b[3, lo:hi - 1], b[4, lo:hi - 1]
-        self._box = b[5:9, lo:hi - 1]
+        self._seg = b[:, lo:hi - 1]
+        self._ax, self._az, self._dx, self._dz, self._length2, self.seg_len, \
+            self._sqrt_length2 = self._seg[:7]
+        self._box = self._seg[7:]
         # tangent()'s answers for this state of the trail (an update asks for some twice).
         self._tangents = {}
 
@@ -120,7 +123,7 @@ class Trail:
         dx, dz = x1 - x0, z1 - z0
         seg_len = float(np.hypot(dx, dz))
         length2 = max(dx * dx + dz * dz, 1e-18)
-        self._buf_seg[:, hi - 1] = (dx, dz, seg_len, length2, math.sqrt(length2),
+        self._buf_seg[:, hi - 1] = (x0, z0, dx, dz, length2, seg_len, math.sqrt(length2),
                                     min(x0, x1), min(z0, z1), -max(x0, x1), -max(z0, z1))
         arc = float(self._buf_arc[hi - 1]) + seg_len
         self._buf_arc[hi] = arc
@@ -140,7 +143,7 @@ class Trail:
             new = np.empty(cap)
             new[:n] = old[lo:hi]
             setattr(self, name, new)
-        seg = np.empty((9, cap))
+        seg = np.empty((11, cap))
         seg[:, :n - 1] = self._buf_seg[:, lo:hi - 1]
         self._buf_seg = seg
         self._cap, self._lo, self._hi = cap, 0, n
@@ -271,21 +274,43 @@ class Trail:
         return self._project_range(pts, 0, n)[:2]
 
     def _project_range(self, pts: np.ndarray, i: int, j: int):
-        """Project ``pts`` on segments ``i`` to ``j - 1``; also return the worst distance."""
-        ax, az, dx, dz = self._ax[i:j], self._az[i:j], self._dx[i:j], self._dz[i:j]
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
+        """Project ``pts`` on segments ``i`` to ``j - 1``; also return the worst distance.
+
+        Every (point, segment) pair is one element of flat, contiguous arrays (point-major):
+        numpy's broadcasting of (m, 1) against (k,) costs more than the arithmetic here.
+        """
+        m, k = len(pts), j - i
+        index = _FLAT.get((m, k))
+        if index is None:
+            if len(_FLAT) > 256:
+                _FLAT.clear()
+            index = _FLAT[m, k] = (np.tile(np.arange(k), m), np.repeat(np.arange(m), k),
+                                   np.arange(m) * k)
+        cols, rows, starts = index
+        ax, az, dx, dz, length2 = self._seg[:5, i:j].take(cols, axis=1)
+        qx, qz = pts.T.take(rows, axis=1)
         # Same operations, per component, as the (m, k, 2) form: identical numbers
         # (minimum/maximum are np.clip's values for the finite numbers here, at less cost).
-        u = ((qx - ax) * dx + (qz - az) * dz)
-        u /= self._length2[i:j]
+        u = qx - ax
+        u *= dx
+        t = qz - az
+        t *= dz
+        u += t
+        u /= length2
         np.maximum(u, 0.0, out=u)
         np.minimum(u, 1.0, out=u)
-        dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
+        ex = u * dx
+        ex += ax
+        np.subtract(qx, ex, out=ex)
+        ez = u * dz
+        ez += az
+        np.subtract(qz, ez, out=ez)
+        dist = np.hypot(ex, ez, out=ex).reshape(m, k)
         local = dist.argmin(axis=1)
-        rows = _ROWS[:len(pts)] if len(pts) <= len(_ROWS) else np.arange(len(pts))
-        near = dist[rows, local]
+        pair = starts + local
+        near = dist.ravel().take(pair)
         best = local + i
-        sigma = self.arc[best] + u[rows, local] * self._sqrt_length2[best]
+        sigma = self.arc[best] + u.take(pair) * self._sqrt_length2[best]
         return near, sigma, float(near.max()) if len(near) else 0.0
 
     def _project_one(self, qx: float, qz: float, n: int):
