@@ -150,7 +150,9 @@ class Trail:
 
     def prune_before(self, sigma: float) -> float:
         """Drop points entirely before arc length ``sigma``; return the arc shift."""
-        keep = int(np.searchsorted(self.arc, sigma, side='right')) - 1
+        lists = self._lists
+        keep = (bisect_right(lists[0], sigma) if lists is not None else
+                int(self.arc.searchsorted(sigma, 'right'))) - 1
         if keep <= 0:
             return 0.0
         shift = float(self.arc[keep])
