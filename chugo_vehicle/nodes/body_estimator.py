@@ -13,7 +13,6 @@ import math
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -140,7 +139,8 @@ class BodyEstimator(Node):
         try:
             t = stamp_to_s(msg.header.stamp)
             omega = named_values(msg, self.wheel_names, 'velocity')
-            if np.max(np.abs(omega)) > self.settings.max_wheel_speed_radps:
+            limit = self.settings.max_wheel_speed_radps     # |ω| > limit, finite ω
+            if omega.max() > limit or omega.min() < -limit:
                 raise ChugoError('wheel speed beyond max_wheel_speed_radps')
             self._check_stamp('wheel_states', t, self._wheels)
         except ChugoError as exc:
