@@ -7,6 +7,7 @@ asks of it several times per update.
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 import math
 
 import numpy as np
@@ -16,12 +17,14 @@ import numpy as np
 PRUNE_MIN_SEGMENTS = 48
 #: ... and at least this many points (one point against every segment is cheap already).
 PRUNE_MIN_POINTS = 8
-#: Closest segments (by bounding box) whose distances bound the search.
-PRUNE_SEED_SEGMENTS = 6
 #: Rounding margin of the pruning bound [m].
 PRUNE_MARGIN_M = 1e-9
-#: Row indices for project()'s gather (allocated once).
-_ROWS = np.arange(64)
+#: The pruning's first guess of the worst nearest distance: this times the last call's, plus
+#: the floor [m] (a wrong guess costs a second pass, never a different answer).
+PRUNE_LIMIT_GAIN = 1.5
+PRUNE_LIMIT_FLOOR_M = 0.002
+#: (point, segment) index arrays of _project_range's flat layout, by (points, segments).
+_FLAT = {}
 
 
 class Trail:
@@ -38,8 +41,13 @@ class Trail:
         self._cap = max(2 * n, 64)
         cap = self._cap
         self._buf_px, self._buf_pz, self._buf_arc = np.empty(cap), np.empty(cap), np.empty(cap)
-        # Per segment k (points k, k + 1): direction, length, squared length, bounding box.
-        self._buf_seg = np.empty((9, cap))
+        # Per segment k (points k, k + 1), one row each: start x, z, direction x, z, squared
+        # length, length, its square root (as computed), and the bounding box as
+        # (min x, min z, −max x, −max z) for project()'s pruning.
+        self._buf_seg = np.empty((11, cap))
+        self._limit_m = PRUNE_LIMIT_FLOOR_M
+        # (arc, x, z) of the live points as lists, for at_xz(); None until asked for.
+        self._lists = None
         self._lo, self._hi = 0, n
         self._buf_px[:n] = pts[:, 0]
         self._buf_pz[:n] = pts[:, 1]
@@ -51,23 +59,25 @@ class Trail:
         """Write the segment arrays from index ``k`` on, for the directions ``dx``, ``dz``."""
         m = k + len(dx)
         px, pz, b = self._buf_px, self._buf_pz, self._buf_seg
-        b[0, k:m] = dx
-        b[1, k:m] = dz
-        b[2, k:m] = np.hypot(dx, dz)
-        length2 = np.maximum(b[0, k:m] * b[0, k:m] + b[1, k:m] * b[1, k:m], 1e-18)
-        b[3, k:m] = length2
-        b[4, k:m] = np.sqrt(length2)
-        b[5, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
-        b[6, k:m] = np.maximum(px[k:m], px[k + 1:m + 1])
-        b[7, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
-        b[8, k:m] = np.maximum(pz[k:m], pz[k + 1:m + 1])
+        b[0, k:m] = px[k:m]
+        b[1, k:m] = pz[k:m]
+        b[2, k:m] = dx
+        b[3, k:m] = dz
+        length2 = np.maximum(b[2, k:m] * b[2, k:m] + b[3, k:m] * b[3, k:m], 1e-18)
+        b[4, k:m] = length2
+        b[5, k:m] = np.hypot(dx, dz)
+        b[6, k:m] = np.sqrt(length2)
+        b[7, k:m] = np.minimum(px[k:m], px[k + 1:m + 1])
+        b[8, k:m] = np.minimum(pz[k:m], pz[k + 1:m + 1])
+        b[9, k:m] = -np.maximum(px[k:m], px[k + 1:m + 1])
+        b[10, k:m] = -np.maximum(pz[k:m], pz[k + 1:m + 1])
 
     def _rebase(self):
         """Recompute the arc length from the first point (zero there) and refresh the views."""
         lo, hi = self._lo, self._hi
         arc = self._buf_arc
         arc[lo] = 0.0
-        np.cumsum(self._buf_seg[2, lo:hi - 1], out=arc[lo + 1:hi])
+        np.cumsum(self._buf_seg[5, lo:hi - 1], out=arc[lo + 1:hi])
         self._views()
 
     def _views(self):
@@ -77,12 +87,12 @@ class Trail:
         self._length = float(self.arc[-1])
         self._px = self._buf_px[lo:hi]
         self._pz = self._buf_pz[lo:hi]
-        self._ax, self._az = self._px[:-1], self._pz[:-1]
-        self._dx, self._dz, self.seg_len, self._length2, self._sqrt_length2 = \
-            b[0, lo:hi - 1], b[1, lo:hi - 1], b[2, lo:hi - 1], b[3, lo:hi - 1], b[4, lo:hi - 1]
-        # Segment bounding boxes, for pruning in project().
-        self._bx0, self._bx1, self._bz0, self._bz1 = \
-            b[5, lo:hi - 1], b[6, lo:hi - 1], b[7, lo:hi - 1], b[8, lo:hi - 1]
+        self._seg = b[:, lo:hi - 1]
+        self._ax, self._az, self._dx, self._dz, self._length2, self.seg_len, \
+            self._sqrt_length2 = self._seg[:7]
+        self._box = self._seg[7:]
+        # tangent()'s answers for this state of the trail (an update asks for some twice).
+        self._tangents = {}
 
     @property
     def points(self) -> np.ndarray:
@@ -107,11 +117,21 @@ class Trail:
         hi = self._hi
         px, pz = self._buf_px, self._buf_pz
         px[hi], pz[hi] = point[0], point[1]
-        self._fill_segments(hi - 1, px[hi:hi + 1] - px[hi - 1:hi],
-                            pz[hi:hi + 1] - pz[hi - 1:hi])
-        self._buf_arc[hi] = self._buf_arc[hi - 1] + self._buf_seg[2, hi - 1]
+        # _fill_segments' operations for the one new segment, on floats: the same IEEE
+        # operations (np.hypot as there, not math.hypot, whose rounding differs).
+        x0, z0, x1, z1 = float(px[hi - 1]), float(pz[hi - 1]), float(px[hi]), float(pz[hi])
+        dx, dz = x1 - x0, z1 - z0
+        seg_len = float(np.hypot(dx, dz))
+        length2 = max(dx * dx + dz * dz, 1e-18)
+        self._buf_seg[:, hi - 1] = (x0, z0, dx, dz, length2, seg_len, math.sqrt(length2),
+                                    min(x0, x1), min(z0, z1), -max(x0, x1), -max(z0, z1))
+        arc = float(self._buf_arc[hi - 1]) + seg_len
+        self._buf_arc[hi] = arc
         self._hi = hi + 1
         self._views()
+        if self._lists is not None:
+            for values, value in zip(self._lists, (arc, x1, z1)):
+                values.append(value)
 
     def _compact(self):
         """Move the live points to the start of the buffers (growing them if half full)."""
@@ -123,19 +143,25 @@ class Trail:
             new = np.empty(cap)
             new[:n] = old[lo:hi]
             setattr(self, name, new)
-        seg = np.empty((9, cap))
+        seg = np.empty((11, cap))
         seg[:, :n - 1] = self._buf_seg[:, lo:hi - 1]
         self._buf_seg = seg
         self._cap, self._lo, self._hi = cap, 0, n
 
     def prune_before(self, sigma: float) -> float:
         """Drop points entirely before arc length ``sigma``; return the arc shift."""
-        keep = int(np.searchsorted(self.arc, sigma, side='right')) - 1
+        lists = self._lists
+        keep = (bisect_right(lists[0], sigma) if lists is not None else
+                int(self.arc.searchsorted(sigma, 'right'))) - 1
         if keep <= 0:
             return 0.0
         shift = float(self.arc[keep])
         self._lo += keep
         self._rebase()
+        if self._lists is not None:
+            _, xs, zs = self._lists
+            del xs[:keep], zs[:keep]
+            self._lists = (self.arc.tolist(), xs, zs)       # every arc length moved
         return shift
 
     def at(self, sigma):
@@ -145,32 +171,47 @@ class Trail:
         z = np.interp(sigma, self.arc, self._pz)
         return np.stack([x, z], axis=-1)
 
+    def at_shifted(self, sigma: np.ndarray, dx: float, dz: float) -> np.ndarray:
+        """Return ``at(sigma) + (dx, dz)``, (n, 2), built in place (the same numbers)."""
+        sigma = np.minimum(np.maximum(sigma, 0.0), self._length)
+        out = np.empty((len(sigma), 2))
+        np.add(np.interp(sigma, self.arc, self._px), dx, out=out[:, 0])
+        np.add(np.interp(sigma, self.arc, self._pz), dz, out=out[:, 1])
+        return out
+
     def at_xz(self, sigma: float) -> tuple[float, float]:
         """Return the point at one arc length as floats (as :meth:`at`, the same numbers).
 
         np.interp's formula, ``slope·(s − arc[j]) + p[j]`` on the segment with
         ``arc[j] ≤ s < arc[j + 1]``, on floats: one search instead of two interpolations.
+        The search runs on list copies of the arrays (the same floats; ``bisect_right`` is
+        ``searchsorted(side='right')`` on sorted values), kept while the trail is unchanged.
         """
         sigma = min(max(sigma, 0.0), self._length)
-        arc = self.arc
-        j = int(arc.searchsorted(sigma, 'right')) - 1
+        lists = self._lists
+        if lists is None:
+            lists = self._lists = (self.arc.tolist(), self._px.tolist(), self._pz.tolist())
+        arc, px, pz = lists
+        j = bisect_right(arc, sigma) - 1
         if j >= len(arc) - 1:
-            return float(self._px[-1]), float(self._pz[-1])
-        lo = self._lo + j
-        px, pz, ab = self._buf_px, self._buf_pz, self._buf_arc
-        a0 = float(ab[lo])
-        span = float(ab[lo + 1]) - a0
-        x0, z0 = float(px[lo]), float(pz[lo])
+            return px[-1], pz[-1]
+        a0, a1 = arc[j], arc[j + 1]
+        span = a1 - a0
+        x0, z0, x1, z1 = px[j], pz[j], px[j + 1], pz[j + 1]
         u = sigma - a0
-        x = (float(px[lo + 1]) - x0) / span * u + x0
-        z = (float(pz[lo + 1]) - z0) / span * u + z0
+        x = (x1 - x0) / span * u + x0
+        z = (z1 - z0) / span * u + z0
         if x != x or z != z:       # np.interp's fallback from the segment's far end
-            x = (float(px[lo + 1]) - x0) / span * (sigma - float(ab[lo + 1])) + float(px[lo + 1])
-            z = (float(pz[lo + 1]) - z0) / span * (sigma - float(ab[lo + 1])) + float(pz[lo + 1])
+            x = (x1 - x0) / span * (sigma - a1) + x1
+            z = (z1 - z0) / span * (sigma - a1) + z1
         return x, z
 
     def tangent(self, sigma: float, half_chord: float) -> float:
         """Return the direction [rad] of the chord centred on ``sigma``."""
+        key = (sigma, half_chord)
+        known = self._tangents.get(key)
+        if known is not None:
+            return known
         length = self._length
         lo = max(0.0, sigma - half_chord)
         hi = min(length, sigma + half_chord)
@@ -178,7 +219,10 @@ class Trail:
             lo, hi = max(0.0, length - 2 * half_chord), length
         ax, az = self.at_xz(lo)
         bx, bz = self.at_xz(hi)
-        return math.atan2(bz - az, bx - ax)
+        phi = math.atan2(bz - az, bx - ax)
+        if sigma and half_chord:     # not for a zero: 0.0 and -0.0 are one key
+            self._tangents[key] = phi
+        return phi
 
     def line_fit(self, lo: float, hi: float, end=None) -> tuple[float, float]:
         """Return (direction [rad], RMS distance [m]) of the line fitted to the trail on [lo, hi].
@@ -213,48 +257,110 @@ class Trail:
         return phi, math.sqrt(max(spread, 0.0) / len(x))
 
     def project(self, points: np.ndarray, sigma_max: float | None = None):
-        """Return (distance, arc length) of the nearest trail point for each of ``points``."""
+        """Return (distance, arc length) of the nearest trail point for each of ``points``.
+
+        The nearest segment of a point is the first one at the least distance (numpy's
+        argmin), among the segments that start before ``sigma_max`` if it is given. Every
+        path below evaluates the same per-segment formula, elementwise, on a set of segments
+        that holds each point's nearest one and all that tie with it, in trail order: the
+        numbers are the full search's, only fewer of them are computed.
+        """
         pts = points if points.ndim == 2 else np.atleast_2d(points)
-        ax, az, dx, dz = self._ax, self._az, self._dx, self._dz
-        length2 = self._length2
-        sqrt_length2 = self._sqrt_length2
-        n = len(dx)
+        n = len(self._dx)
         if sigma_max is not None:
             n = max(1, int(self.arc.searchsorted(sigma_max, 'right')))
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        index = None
+        if len(pts) == 1:
+            return self._project_one(float(pts[0, 0]), float(pts[0, 1]), n)
         if n > PRUNE_MIN_SEGMENTS and len(pts) >= PRUNE_MIN_POINTS:
-            index = self._near_segments(pts, n)
-            ax, az, dx, dz = ax[index], az[index], dx[index], dz[index]
-            length2 = length2[index]
-        elif n < len(dx):
-            ax, az, dx, dz, length2 = ax[:n], az[:n], dx[:n], dz[:n], length2[:n]
+            return self._project_near(pts, n)
+        return self._project_range(pts, 0, n)[:2]
+
+    def _project_range(self, pts: np.ndarray, i: int, j: int):
+        """Project ``pts`` on segments ``i`` to ``j - 1``; also return the worst distance.
+
+        Every (point, segment) pair is one element of flat, contiguous arrays (point-major):
+        numpy's broadcasting of (m, 1) against (k,) costs more than the arithmetic here.
+        """
+        m, k = len(pts), j - i
+        index = _FLAT.get((m, k))
+        if index is None:
+            if len(_FLAT) > 256:
+                _FLAT.clear()
+            index = _FLAT[m, k] = (np.tile(np.arange(k), m), np.repeat(np.arange(m), k),
+                                   np.arange(m) * k)
+        cols, rows, starts = index
+        ax, az, dx, dz, length2 = self._seg[:5, i:j].take(cols, axis=1)
+        qx, qz = pts.T.take(rows, axis=1)
         # Same operations, per component, as the (m, k, 2) form: identical numbers
         # (minimum/maximum are np.clip's values for the finite numbers here, at less cost).
-        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / length2, 0.0), 1.0)
-        dist = np.hypot(qx - (ax + u * dx), qz - (az + u * dz))
-        local = np.argmin(dist, axis=1)
-        rows = _ROWS[:pts.shape[0]] if pts.shape[0] <= len(_ROWS) else np.arange(pts.shape[0])
-        best = local if index is None else index[local]
-        sigma = self.arc[best] + u[rows, local] * sqrt_length2[best]
-        return dist[rows, local], sigma
+        u = qx - ax
+        u *= dx
+        t = qz - az
+        t *= dz
+        u += t
+        u /= length2
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        ex = u * dx
+        ex += ax
+        np.subtract(qx, ex, out=ex)
+        ez = u * dz
+        ez += az
+        np.subtract(qz, ez, out=ez)
+        dist = np.hypot(ex, ez, out=ex).reshape(m, k)
+        local = dist.argmin(axis=1)
+        pair = starts + local
+        near = dist.ravel().take(pair)
+        best = local + i
+        sigma = self.arc[best] + u.take(pair) * self._sqrt_length2[best]
+        return near, sigma, float(near.max()) if len(near) else 0.0
 
-    def _near_segments(self, pts: np.ndarray, n: int) -> np.ndarray:
-        """Return, in order, the indices (< n) of every segment that can be nearest to a point.
+    def _project_one(self, qx: float, qz: float, n: int):
+        """Project one point on the first ``n`` segments (1-D arrays, the same numbers)."""
+        ax, az, dx, dz = self._ax[:n], self._az[:n], self._dx[:n], self._dz[:n]
+        u = (qx - ax) * dx
+        u += (qz - az) * dz
+        u /= self._length2[:n]
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        ex = u * dx
+        ex += ax
+        np.subtract(qx, ex, out=ex)
+        ez = u * dz
+        ez += az
+        np.subtract(qz, ez, out=ez)
+        dist = np.hypot(ex, ez, out=ex)
+        k = int(dist.argmin())
+        sigma = self.arc[k:k + 1] + u[k:k + 1] * self._sqrt_length2[k:k + 1]
+        return dist[k:k + 1].copy(), sigma
 
-        Exact pruning: a segment whose bounding box is farther from the points' bounding box
-        than the worst nearest distance over a few close segments cannot be the nearest one
-        of any point (a margin covers rounding), so :meth:`project` gives the same answer.
+    def _project_near(self, pts: np.ndarray, n: int):
+        """Project ``pts`` (several) on the first ``n`` segments, skipping far ones exactly.
+
+        A segment whose bounding box is farther (along x or z) from the points' bounding box
+        than ``limit`` is nearer to none of them than ``limit``. So if every point's nearest
+        distance among the remaining segments is within ``limit``, those hold every point's
+        nearest segment and its ties (a margin covers rounding), and the answer is the full
+        search's. Else the worst of those distances bounds every point's true nearest
+        distance, and a second pass with it as ``limit`` is exact. ``limit`` starts from the
+        last call's worst distance (it moves little between updates); it changes only how
+        many segments are evaluated, never a result.
         """
-        qx0, qz0 = pts.min(axis=0)
-        qx1, qz1 = pts.max(axis=0)
-        gap_x = np.maximum(np.maximum(self._bx0[:n] - qx1, qx0 - self._bx1[:n]), 0.0)
-        gap_z = np.maximum(np.maximum(self._bz0[:n] - qz1, qz0 - self._bz1[:n]), 0.0)
-        bound = np.hypot(gap_x, gap_z)
-        seed = np.argpartition(bound, PRUNE_SEED_SEGMENTS)[:PRUNE_SEED_SEGMENTS]
-        qx, qz = pts[:, 0:1], pts[:, 1:2]
-        ax, az, dx, dz = self._ax[seed], self._az[seed], self._dx[seed], self._dz[seed]
-        u = np.minimum(np.maximum(((qx - ax) * dx + (qz - az) * dz) / self._length2[seed],
-                                  0.0), 1.0)
-        worst = float(np.hypot(qx - (ax + u * dx), qz - (az + u * dz)).min(axis=1).max())
-        return np.flatnonzero(bound <= worst + PRUNE_MARGIN_M)
+        ext = np.concatenate((pts, -pts), axis=1).max(axis=0)[:, None]
+        # Per segment: the largest gap along x or z (<= 0 where the boxes overlap).
+        gap = (self._box[:, :n] - ext).max(axis=0)
+        limit = self._limit_m
+        for _ in range(2):
+            near = np.flatnonzero(gap <= limit + PRUNE_MARGIN_M)
+            if len(near):
+                i, j = int(near[0]), int(near[-1]) + 1
+            else:
+                i = int(gap.argmin())
+                j = i + 1
+            # Segments i to j - 1 include every segment within limit (and maybe more).
+            dist, sigma, worst = self._project_range(pts, i, j)
+            if worst <= limit:
+                break
+            limit = worst
+        self._limit_m = PRUNE_LIMIT_GAIN * worst + PRUNE_LIMIT_FLOOR_M
+        return dist, sigma
