@@ -8,8 +8,7 @@ in a fresh process:
 
 - ``project``: ``FASTRTPS_DEFAULT_PROFILES_FILE`` = ``config/fastdds_discovery.xml`` (what
   :func:`chugo_vehicle.ros_env.ros_environment` sets);
-- ``fast_dds_defaults``: a profiles file without a participant profile (Fast DDS's own
-  defaults: participant announcements every 3 s).
+- ``fast_dds_defaults``: the same file with Fast DDS's default announcement period, 3 s.
 
 Both with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS domain of their own.
 Results: ``bench/results/dds_discovery.json``. Run:
@@ -55,8 +54,6 @@ while pub.get_subscription_count() < 1 and time.monotonic() - start < 10.0:
 print(f'{time.monotonic() - start:.4f}')
 """
 
-EMPTY_PROFILES = ('<?xml version="1.0" encoding="UTF-8" ?>\n<profiles xmlns='
-                  '"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
 
 
 def main() -> int:
@@ -69,12 +66,14 @@ def main() -> int:
     domain = reserve_domain_id()
     results = {'project': [], 'fast_dds_defaults': []}
     with tempfile.TemporaryDirectory(prefix='dds_discovery_') as tmp:
-        empty = Path(tmp) / 'empty.xml'
-        empty.write_text(EMPTY_PROFILES)
         project_env = ros_environment(domain, {k: v for k, v in os.environ.items()
                                                if 'PROFILES_FILE' not in k})
+        ours = Path(project_env[DDS_PROFILES_ENV])
+        default = Path(tmp) / 'default_period.xml'
+        default.write_text(ours.read_text().replace('<sec>0</sec>', '<sec>3</sec>')
+                           .replace('<nanosec>250000000</nanosec>', '<nanosec>0</nanosec>'))
         envs = {'project': project_env,
-                'fast_dds_defaults': {**project_env, DDS_PROFILES_ENV: str(empty)}}
+                'fast_dds_defaults': {**project_env, DDS_PROFILES_ENV: str(default)}}
         for arm in envs:
             listener = subprocess.Popen(
                 [sys.executable, '-c', SUBSCRIBER, str(30 + 12 * args.trials)],

@@ -6,7 +6,7 @@
 
   Only the period of the participant announcements changes (3 s by default, here 0.25 s).
   With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST a process started next to running ones was
-  often matched only at a periodic announcement: in 4 of 12 trials after 1.9-2.4 s; with
+  often matched only at a periodic announcement: in 3 of 12 trials after 1.4-3.0 s; with
   this file at most 0.30 s (bench/dds_discovery.py, bench/results/dds_discovery.json).
   Transports and locators are left to rmw_fastrtps, so discovery stays on loopback.
 -->
