@@ -55,7 +55,6 @@ print(f'{time.monotonic() - start:.4f}')
 """
 
 
-
 def main() -> int:
     """Measure both arms and write the results file."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
