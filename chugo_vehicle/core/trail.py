@@ -27,6 +27,28 @@ PRUNE_LIMIT_FLOOR_M = 0.002
 _FLAT = {}
 
 
+def _point_segment(qx, qz, ax, az, dx, dz, length2):
+    """Return (u, distance) of points (qx, qz) from segments, element by element.
+
+    ``u`` ∈ [0, 1] is the nearest point's place along the segment from its start (ax, az)
+    in the direction (dx, dz) of squared length ``length2``. The operations of the (m, k, 2)
+    form, per component and in place: identical numbers (minimum/maximum are np.clip's values
+    for the finite numbers here, at less cost).
+    """
+    u = (qx - ax) * dx
+    u += (qz - az) * dz
+    u /= length2
+    np.maximum(u, 0.0, out=u)
+    np.minimum(u, 1.0, out=u)
+    ex = u * dx
+    ex += ax
+    np.subtract(qx, ex, out=ex)
+    ez = u * dz
+    ez += az
+    np.subtract(qz, ez, out=ez)
+    return u, np.hypot(ex, ez, out=ex)
+
+
 class Trail:
     """A polyline of axle-centre positions with arc-length lookup.
 
@@ -291,23 +313,8 @@ class Trail:
         cols, rows, starts = index
         ax, az, dx, dz, length2 = self._seg[:5, i:j].take(cols, axis=1)
         qx, qz = pts.T.take(rows, axis=1)
-        # Same operations, per component, as the (m, k, 2) form: identical numbers
-        # (minimum/maximum are np.clip's values for the finite numbers here, at less cost).
-        u = qx - ax
-        u *= dx
-        t = qz - az
-        t *= dz
-        u += t
-        u /= length2
-        np.maximum(u, 0.0, out=u)
-        np.minimum(u, 1.0, out=u)
-        ex = u * dx
-        ex += ax
-        np.subtract(qx, ex, out=ex)
-        ez = u * dz
-        ez += az
-        np.subtract(qz, ez, out=ez)
-        dist = np.hypot(ex, ez, out=ex).reshape(m, k)
+        u, dist = _point_segment(qx, qz, ax, az, dx, dz, length2)
+        dist = dist.reshape(m, k)
         local = dist.argmin(axis=1)
         pair = starts + local
         near = dist.ravel().take(pair)
@@ -317,19 +324,8 @@ class Trail:
 
     def _project_one(self, qx: float, qz: float, n: int):
         """Project one point on the first ``n`` segments (1-D arrays, the same numbers)."""
-        ax, az, dx, dz = self._ax[:n], self._az[:n], self._dx[:n], self._dz[:n]
-        u = (qx - ax) * dx
-        u += (qz - az) * dz
-        u /= self._length2[:n]
-        np.maximum(u, 0.0, out=u)
-        np.minimum(u, 1.0, out=u)
-        ex = u * dx
-        ex += ax
-        np.subtract(qx, ex, out=ex)
-        ez = u * dz
-        ez += az
-        np.subtract(qz, ez, out=ez)
-        dist = np.hypot(ex, ez, out=ex)
+        u, dist = _point_segment(qx, qz, self._ax[:n], self._az[:n], self._dx[:n],
+                                 self._dz[:n], self._length2[:n])
         k = int(dist.argmin())
         sigma = self.arc[k:k + 1] + u[k:k + 1] * self._sqrt_length2[k:k + 1]
         return dist[k:k + 1].copy(), sigma
