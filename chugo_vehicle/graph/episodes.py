@@ -27,7 +27,7 @@ LAST_ANSWER_MARGIN_S = 0.05
 DRAIN_S = 0.3
 #: [s] wall: the recorder's stop, its wait for late streams (``complete_wait_s``) included
 RECORDER_STOP_S = 20.0
-#: What the control nodes publish (read by the recorder before the simulator starts).
+#: What the control nodes publish (read by the recorder before the simulator's sample 0).
 CONTROL_OUTPUTS = ('passive_joint_states', 'body_tilt', 'body_configuration',
                    'wheel_references', 'wheel_effort_commands')
 #: [s] wall: the longest wait for the control nodes (and the recorder) to come up; a
