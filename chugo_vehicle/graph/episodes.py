@@ -35,7 +35,8 @@ CONTROL_OUTPUTS = ('passive_joint_states', 'body_tilt', 'body_configuration',
 GRAPH_UP_S = 30.0
 #: [s] wall: spin this long once the graph is matched (the simulator adds 0.3 s after its
 #: own readers), so the control nodes' writers have matched the recorder's readers too
-GRAPH_SETTLE_S = 0.2
+#: (with 0.2 s a loaded test run once lost the controller's first 15 answers from the bag)
+GRAPH_SETTLE_S = 0.5
 #: The simulator's value of an override that keeps the scenario's or the profile's own.
 KEEP = -1.0
 
