@@ -80,6 +80,27 @@ class TorqueAllocator:
         self._x_wheels = np.array([i for i, w in enumerate(vehicle.wheels) if w.drives_x])
         self._x_dir = np.array([math.copysign(1.0, w.drive[0]) for w in vehicle.wheels])
         self._y = np.array([w.position_m[1] for w in vehicle.wheels])
+        self._last_ground = None      # (key, result) of the last _ground call
+
+    def _ground(self, loads: np.ndarray, alpha: np.ndarray):
+        """Return (clean loads, clean angles, tangent sets or None at a face).
+
+        Non-finite or negative loads count as 0 (capped at 1e9 N), non-finite angles as 0.
+        While a group stands at a face (:data:`FACE_ANGLE_RAD`) the sets are None: neither
+        the allocation nor the integral sharing acts. The traction step asks twice per
+        sample with the same arrays (:func:`allocate_traction`): the last answer is kept.
+        """
+        key = loads.tobytes() + alpha.tobytes()
+        if self._last_ground is not None and self._last_ground[0] == key:
+            return self._last_ground[1]
+        loads = np.where(np.isfinite(loads) & (loads > 0.0), np.minimum(loads, 1e9), 0.0)
+        alpha = np.where(np.isfinite(alpha), alpha, 0.0)
+        # At a face the face's normal load is the push of the others: every newton they push
+        # is lift for the wheel at the face, so none of them is capped (docs/traction.md §2).
+        at_face = bool(np.any(alpha[self._x_wheels] >= FACE_ANGLE_RAD))
+        result = (loads, alpha, None if at_face else self.tangent_sets(alpha))
+        self._last_ground = (key, result)
+        return result
 
     @staticmethod
     def _check_mu(mu: float) -> float:
@@ -116,16 +137,12 @@ class TorqueAllocator:
         if not math.isfinite(torque_max_nm) or torque_max_nm <= 0.0:
             raise ChugoError(f'allocation: torque_max_nm must be finite and > 0, '
                              f'got {torque_max_nm}')
-        loads = np.where(np.isfinite(loads) & (loads > 0.0), np.minimum(loads, 1e9), 0.0)
-        alpha = np.where(np.isfinite(alpha), alpha, 0.0)
+        loads, alpha, sets = self._ground(loads, alpha)
         push = self._sign * self._x_dir * tau        # traction torque along +x [N·m]
         limit = self.mu * loads * self.r
         out = push.copy()
         feasible = True
-        # At a face the face's normal load is the push of the others: every newton they push
-        # is lift for the wheel at the face, so none of them is capped (docs/traction.md §2).
-        at_face = bool(np.any(alpha[self._x_wheels] >= FACE_ANGLE_RAD))
-        for members in ([] if at_face else self.tangent_sets(alpha)):
+        for members in sets or []:
             moved = self._redistribute(push[members], limit[members], loads[members],
                                        self._y[members])
             if moved is None:
@@ -164,14 +181,15 @@ class TorqueAllocator:
                              'and angles')
         if not 0.0 <= share <= 1.0:
             raise ChugoError(f'allocation: integral share must be in [0, 1], got {share}')
-        loads = np.where(np.isfinite(loads) & (loads > 0.0), np.minimum(loads, 1e9), 0.0)
-        alpha = np.where(np.isfinite(alpha), alpha, 0.0)
-        if share == 0.0 or np.any(alpha[self._x_wheels] >= FACE_ANGLE_RAD):
+        if share == 0.0:
+            return integral.copy()
+        loads, alpha, sets = self._ground(loads, alpha)
+        if sets is None:
             return integral.copy()
         direction = self._sign * self._x_dir
         push = direction * integral
         out = push.copy()
-        for members in self.tangent_sets(alpha):
+        for members in sets:
             if len(members) < 3 or loads[members].sum() <= 0.0:
                 continue
             w, y = np.maximum(loads[members], 1e-9), self._y[members]

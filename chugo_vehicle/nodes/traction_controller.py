@@ -14,10 +14,9 @@ allocation`; before that, ``integral_sharing`` moves each tangent set's integrat
 their load-proportional split), N̂ from the ``body_configuration`` matched like the reference
 (the newest one stamped strictly before t) through :mod:`chugo_vehicle.core.loads`; eq. (19)
 stays the last step. No fresh configuration, or an infeasible allocation, falls back to
-eq. (19) alone
-(counted, throttled warning). In this mode the answer also waits (same bound) for the
-previous sample's configuration, so that lockstep stays deterministic when both messages
-are pending in the executor at once.
+eq. (19) alone (counted, throttled warning). In this mode the answer also waits (same
+bound) for the previous sample's configuration, so that lockstep stays deterministic when
+both messages are pending in the executor at once.
 
 Safety: no reference, or one older than ``reference_timeout_s`` against the sample, while
 wheel samples keep coming → the wheels are brought to rest: the last reference is scaled
