@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import time
 
-from node_helpers import CONFIG_NAMES, controller_args, joint_state, wired_probe
+from node_helpers import CONFIG_NAMES, controller_args, joint_state, stamp_s, wired_probe
 import numpy as np
 import pytest
 
@@ -168,6 +168,106 @@ def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
         np.testing.assert_allclose(after.velocity, expected, atol=1e-9)
         late = _reference_for(probe, 20.6, flat)            # 0.55 s old > cmd_vel_timeout_s
         assert late is not None and not any(late.velocity)
+    finally:
+        probe.close()
+
+
+def test_lockstep_holds_every_sample_until_its_command_is_here(
+        ros_context, node_process, prototype):
+    """A boundary sample waiting for its command keeps waiting when the next sample comes.
+
+    The controller answers a sample with the reference of the one before, so the simulator
+    can send the sample after a boundary sample before the driver's command for that
+    boundary has reached this node; both are computed, in order, once it is here.
+    """
+    from geometry_msgs.msg import TwistStamped
+    from node_helpers import stamp
+    from chugo_vehicle.core.kinematics import Kinematics
+    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
+                   'lockstep_cmd_period_s:=0.05', 'cmd_wait_s:=5.0')
+    flat = [0.0] * 5
+    pub = probe.publisher(None, 'cmd_vel')
+
+    def command(t, vx):
+        msg = TwistStamped()
+        msg.header.stamp = stamp(t)
+        msg.twist.linear.x = float(vx)
+        pub.publish(msg)
+
+    try:
+        command(0.0, 0.1)
+        for t in (0.01, 0.02, 0.03, 0.04, 0.05):
+            assert _reference_for(probe, t, flat) is not None
+        for t in (0.06, 0.07):                         # both wait for the command of 0.05
+            probe.publisher(None, 'body_configuration').publish(_config(t, flat))
+        probe.spin(0.5)
+        assert [m for m in probe.received['wheel_references']
+                if stamp_s(m) > 0.055] == []
+        command(0.05, 0.15)
+        expected, _ = Kinematics(prototype).wheel_references([0.15, 0.0, 0.0])
+        for t in (0.06, 0.07):
+            answer = probe.message_at('wheel_references', t)
+            np.testing.assert_allclose(answer.velocity, expected, atol=1e-9)
+        assert [stamp_s(m) for m in probe.received['wheel_references']][-2:] == \
+            pytest.approx([0.06, 0.07])
+    finally:
+        probe.close()
+
+
+def test_lockstep_drops_a_stamped_command_of_the_last_episode(
+        ros_context, node_process, prototype):
+    """After ``~/reset`` a late command stamped on the old timeline is dropped.
+
+    It counts neither as the episode's first command nor as the command a boundary sample
+    waits for. At the end of an episode on a live graph the driver may repeat its last stamped
+    command; that copy can reach the generator after the reset (another topic than the
+    reset service, no order between them).
+    """
+    from geometry_msgs.msg import TwistStamped
+    from node_helpers import diagnostic_values, stamp
+    from std_srvs.srv import Trigger
+    from chugo_vehicle.core.kinematics import Kinematics
+    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
+                   'lockstep_cmd_period_s:=0.05', 'cmd_wait_s:=5.0')
+    flat = [0.0] * 5
+    pub = probe.publisher(None, 'cmd_vel')
+
+    def command(t, vx):
+        msg = TwistStamped()
+        msg.header.stamp = stamp(t)
+        msg.twist.linear.x = float(vx)
+        pub.publish(msg)
+
+    def send(t):
+        probe.publisher(None, 'body_configuration').publish(_config(t, flat))
+
+    try:
+        command(0.0, 0.1)                              # episode 1: first command, then 0.05
+        assert _reference_for(probe, 0.01, flat) is not None
+        command(0.05, 0.1)
+        assert _reference_for(probe, 0.06, flat) is not None
+        client = probe.node.create_client(Trigger, '/reference_generator/reset')
+        assert probe.spin_until(client.service_is_ready)
+        future = client.call_async(Trigger.Request())
+        assert probe.spin_until(future.done) and future.result().success
+        probe.received['wheel_references'].clear()
+        command(7.3, 0.3)                              # the old episode's late repeat
+        probe.spin(0.2)
+        send(0.01)                                     # episode 2 waits for its first ...
+        assert probe.message_at('wheel_references', 0.01, 0.5) is None
+        command(0.0, 0.2)                              # ... (unstamped) command
+        assert probe.message_at('wheel_references', 0.01) is not None
+        for t in (0.02, 0.03, 0.04, 0.05):
+            assert _reference_for(probe, t, flat) is not None
+        send(0.06)                                     # waits for the command stamped 0.05
+        assert probe.message_at('wheel_references', 0.06, 0.5) is None
+        command(0.05, 0.15)
+        answer = probe.message_at('wheel_references', 0.06)
+        expected, _ = Kinematics(prototype).wheel_references([0.15, 0.0, 0.0])
+        np.testing.assert_allclose(answer.velocity, expected, atol=1e-9)
+        diags = probe.received['diagnostics']
+        assert probe.spin_until(lambda: diagnostic_values(
+            diags, 'reference_generator').get('stale_cmd_vel') == '1', 5.0)
     finally:
         probe.close()
 

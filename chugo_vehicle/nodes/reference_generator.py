@@ -17,8 +17,10 @@ With ``lockstep_cmd_period_s`` P > 0 as well (``chugo run`` in lockstep) the dri
 command at every multiple of P and the simulator waits for it before its next sample; the
 command and the sample reach this node by different paths, so a sample waits (wall time, at
 most ``cmd_wait_s``, else counted as ``cmd_vel_late``) until the episode's first command and,
-after a multiple of P, the command stamped at that multiple are here. Every run then
-computes each sample with the same command.
+after a multiple of P, the command stamped at that multiple are here; the samples that
+come meanwhile wait behind it, in order. Every run then computes each sample with the same
+command. In lockstep a stamped command that cannot be of the current timeline (a late copy
+from the episode before ``~/reset``) is dropped (``stale_cmd_vel``).
 """
 from __future__ import annotations
 
@@ -46,6 +48,8 @@ from chugo_vehicle.nodes._main import run_node
 
 #: Stamped commands kept while waiting for the sample they take effect at.
 CMD_QUEUE = 50
+#: Configuration samples at most held in lockstep for their commands (then the oldest goes).
+HELD_MAX = 20
 
 
 class ReferenceGenerator(Node):
@@ -68,6 +72,7 @@ class ReferenceGenerator(Node):
         self._stamped = deque(maxlen=CMD_QUEUE)
         self._last_twist = None
         self._last_t = None
+        self._last_dt = 0.0                # sample period seen last [s]
         self._stamps = StampGuard()        # the one stamp policy (core/stamps.py)
         self._pub = self.create_publisher(JointState, 'wheel_references', PUBLISH_QOS)
         offer_reset(self, self.reset_episode)
@@ -84,8 +89,9 @@ class ReferenceGenerator(Node):
                                  CONTROL_QOS)
         self.diag.values['model'] = self.settings.model.value
         # Lockstep with a stamped driver: a configuration sample waits here (wall time) for
-        # the command stamped at the last multiple of lockstep_cmd_period_s before it.
-        self._held = None                  # (msg, oracle, wall deadline [s]) of that sample
+        # the command stamped at the last multiple of lockstep_cmd_period_s before it, and
+        # every later sample waits behind it: (msg, oracle, wall deadline [s]), oldest first.
+        self._held = deque()
         self._latest_cmd_ns = None         # stamp of the newest stamped command [ns]
         self._commanded = False            # a command has come this episode
         self._hold_timer = self.create_timer(0.002, self._on_hold_timer,
@@ -101,12 +107,13 @@ class ReferenceGenerator(Node):
         self._stamps.reset()
         self._cmd = None
         self._stamped.clear()
-        self._held = None
+        self._held.clear()
         self._hold_timer.cancel()
         self._latest_cmd_ns = None
         self._commanded = False
         self._last_twist = None
         self._last_t = None
+        self._last_dt = 0.0
         self._last_ratios = None
 
     def _apply(self, settings):
@@ -117,14 +124,35 @@ class ReferenceGenerator(Node):
     def _on_cmd_stamped(self, msg: TwistStamped):
         twist = self._checked_twist(msg.twist)
         if twist is not None:
+            if self._stale(msg):
+                self.diag.count('stale_cmd_vel')
+                return
             stamp = stamp_to_s(msg.header.stamp)
             self._stamped.append((stamp if stamp > 0.0 else None, self._now_s(), twist))
             self._commanded = True
             stamp_ns = stamp_to_ns(msg.header.stamp)
             if stamp_ns > 0 and (self._latest_cmd_ns is None or stamp_ns > self._latest_cmd_ns):
                 self._latest_cmd_ns = stamp_ns
-            if self._held is not None and not self._must_wait(self._held[0]):
-                self._release()
+            self._release()
+
+    def _stale(self, msg: TwistStamped) -> bool:
+        """Return True if a stamped command in lockstep belongs to another timeline.
+
+        The driver stamps a command with a sample it has seen, and the simulator publishes
+        that sample only after this node has computed the one two steps before it; so a
+        command stamped before this timeline's first sample is computed, or well beyond the
+        newest computed one, is a late copy from the episode before ``~/reset`` (the driver
+        repeats its last command while samples stall, also at an episode's end), not a
+        command of this one. Unstamped commands and runs without lockstep take every stamp.
+        """
+        s = self.settings
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if not s.use_stamped_cmd_vel or s.lockstep_cmd_period_s <= 0.0 or stamp_ns <= 0:
+            return False
+        if self._last_t is None:
+            return True
+        lead_s = max(2.0 * s.lockstep_cmd_period_s, 3.0 * self._last_dt)
+        return stamp_ns * 1e-9 > self._last_t + lead_s
 
     def _must_wait(self, msg: JointState) -> bool:
         """Return True if the stamped command this sample is computed with is still due.
@@ -142,19 +170,29 @@ class ReferenceGenerator(Node):
         due_ns = (stamp_to_ns(msg.header.stamp) - 1) // period_ns * period_ns
         return due_ns > 0 and (self._latest_cmd_ns is None or self._latest_cmd_ns < due_ns)
 
-    def _release(self):
-        """Compute the held sample now."""
-        msg, oracle, _ = self._held
-        self._held = None
-        self._hold_timer.cancel()
-        self._compute(msg, oracle)
+    def _release(self, late: bool = False):
+        """Compute the held samples, oldest first, up to one that must still wait.
+
+        ``late``: the oldest goes whatever it waits for (counted as ``cmd_vel_late``,
+        computed with the command in effect).
+        """
+        while self._held:
+            msg, oracle, _ = self._held[0]
+            if late:
+                self.diag.count('cmd_vel_late')
+                late = False
+            elif self._must_wait(msg):
+                break
+            self._held.popleft()
+            self._compute(msg, oracle)
+        if not self._held:
+            self._hold_timer.cancel()
 
     def _on_hold_timer(self):
-        if self._held is None:
+        if not self._held:
             self._hold_timer.cancel()
-        elif time.monotonic() >= self._held[2]:
-            self.diag.count('cmd_vel_late')        # computed with the command in effect
-            self._release()
+        elif time.monotonic() >= self._held[0][2]:
+            self._release(late=True)
 
     def _on_cmd(self, msg: Twist):
         twist = self._checked_twist(msg)
@@ -189,15 +227,17 @@ class ReferenceGenerator(Node):
         model = self.settings.model
         if oracle != (model is ReferenceModel.ORACLE):
             return
-        if self._held is not None:         # a newer sample: the held one goes first
-            self.diag.count('cmd_vel_late')
-            self._release()
-        if self._must_wait(msg):
-            # Held beyond this callback: a copy (in control_stack the message is the
-            # estimator's own object, refilled with its next sample; nodes/_intra.py).
-            self._held = (copy.deepcopy(msg), oracle,
-                          time.monotonic() + self.settings.cmd_wait_s)
+        if self._held or self._must_wait(msg):
+            # The controller answers a sample with the reference of the one before, so the
+            # next sample can come before the command a held one waits for: it waits
+            # behind it. Held beyond this callback: a copy (in control_stack the message is
+            # the estimator's own object, refilled with its next sample; nodes/_intra.py).
+            if len(self._held) >= HELD_MAX:
+                self._release(late=True)
+            self._held.append((copy.deepcopy(msg), oracle,
+                               time.monotonic() + self.settings.cmd_wait_s))
             self._hold_timer.reset()
+            self._release()
             return
         self._compute(msg, oracle)
 
@@ -224,6 +264,7 @@ class ReferenceGenerator(Node):
         first = self._last_t is None
         dt = 0.0 if first else t - self._last_t
         self._last_t = t
+        self._last_dt = dt
         s = self.settings
         twist = np.zeros(3)
         if s.use_stamped_cmd_vel:
