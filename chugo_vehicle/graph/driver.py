@@ -107,15 +107,6 @@ class GraphDriver:
         self._set_twist()
         self._last_cmd = 0.0
 
-    def flush_commands(self, timeout_s: float = 2.0) -> bool:
-        """Wait until every reader has acknowledged every cmd_vel sent so far; return whether.
-
-        At an episode boundary, before the control nodes reset: a command of the old
-        episode then cannot reach them after the reset by a late repair of a lost sample.
-        """
-        from rclpy.duration import Duration
-        return self._cmd_pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
-
     def _set_twist(self) -> None:
         twist = self._cmd_msg.twist
         twist.linear.x, twist.linear.y = self._driver.linear[0], self._driver.linear[1]

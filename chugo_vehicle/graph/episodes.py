@@ -127,16 +127,14 @@ def wait_for_end(driver, supervisor, start: float, timeout_s: float,
 def next_episode(driver, episode: Episode, recording: bool) -> None:
     """Cross the boundary to ``episode`` (docs/nodes.md, "Episodes on a live graph").
 
-    The driver waits until its commands are acknowledged, then it and every control node
-    (``~/reset``) forget the episode, so no safety command of the old one follows (a late
-    stamped command is dropped by the reference generator); the recorder (if
-    ``recording``) closes its bag, with every message of the old episode, and goes on into
-    ``episode.bag``; the simulator gets
-    the episode's parameters. :class:`EpisodeRefused` if the recorder or the simulator
+    The driver and every control node (``~/reset``) forget the episode, so no safety
+    command of the old one follows (a late stamped command is dropped by the reference
+    generator); the recorder (if ``recording``) closes its bag, with every message of the
+    old episode, and goes on into ``episode.bag``; the simulator gets the episode's
+    parameters. :class:`EpisodeRefused` if the recorder or the simulator
     refuses; the caller then calls ``/vehicle_sim/reset_episode``.
     """
     from std_srvs.srv import Trigger
-    driver.flush_commands()
     driver.new_episode(episode.command)
     for name in CONTROL_NODES:
         response = driver.call(Trigger, f'/{name}/reset', Trigger.Request())
