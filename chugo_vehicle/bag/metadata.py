@@ -6,6 +6,7 @@ from pathlib import Path
 
 import yaml
 
+from chugo_vehicle import yamlio
 from chugo_vehicle.bag.qos import profiles_from_node, QosProfile
 from chugo_vehicle.core.errors import ChugoError
 
@@ -133,13 +134,13 @@ class BagMetadata:
 
 def dump_metadata(metadata: BagMetadata) -> str:
     """Return the text of ``metadata.yaml``."""
-    return yaml.safe_dump({TOP_KEY: metadata.to_dict()}, sort_keys=False,
-                          default_flow_style=False)
+    return yamlio.safe_dump({TOP_KEY: metadata.to_dict()}, sort_keys=False,
+                            default_flow_style=False)
 
 
 def serialized_metadata(metadata: BagMetadata) -> str:
     """Return the YAML rosbag2 stores in the MCAP ``rosbag2`` metadata record."""
-    return yaml.safe_dump(metadata.to_dict(), sort_keys=False, default_flow_style=False)
+    return yamlio.safe_dump(metadata.to_dict(), sort_keys=False, default_flow_style=False)
 
 
 def write_metadata(directory: Path, metadata: BagMetadata) -> Path:
@@ -158,7 +159,7 @@ def read_metadata(directory: Path) -> BagMetadata:
     """Read ``metadata.yaml`` of a bag directory."""
     path = Path(directory) / METADATA_FILENAME
     try:
-        node = yaml.safe_load(path.read_text(encoding='utf-8'))
+        node = yamlio.safe_load(path.read_text(encoding='utf-8'))
     except OSError as exc:
         raise ChugoError(f'cannot read {path}: {exc.strerror or exc}') from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:

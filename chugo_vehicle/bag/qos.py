@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field
 
 import yaml
 
+from chugo_vehicle import yamlio
 from chugo_vehicle.core.errors import ChugoError
 
 # rmw's enum values (the order of rmw_qos_*_policy_t) and their rmw string names.
@@ -105,8 +106,8 @@ def duration_to_ns(duration: tuple) -> int:
 
 def profiles_to_yaml(profiles) -> str:
     """Serialize profiles as the YAML list rosbag2 puts in MCAP channel metadata."""
-    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False,
-                          default_flow_style=False)
+    return yamlio.safe_dump([p.to_dict() for p in profiles], sort_keys=False,
+                            default_flow_style=False)
 
 
 def profiles_from_yaml(text: str) -> list[QosProfile]:
@@ -114,7 +115,7 @@ def profiles_from_yaml(text: str) -> list[QosProfile]:
     if not text or not text.strip():
         return []
     try:
-        node = yaml.safe_load(text)
+        node = yamlio.safe_load(text)
     except yaml.YAMLError as exc:
         raise ChugoError(f'unreadable offered_qos_profiles: {exc}') from None
     return profiles_from_node(node)

@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from chugo_vehicle import yamlio
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.validation import mapping, number
 
@@ -270,7 +271,7 @@ def load_vehicle(path: str | Path) -> VehicleDescription:
     except OSError as exc:
         raise ChugoError(f'vehicle description: cannot read {path}: {exc.strerror}') from None
     try:
-        document = yaml.safe_load(text)
+        document = yamlio.safe_load(text)
     except yaml.YAMLError as exc:
         raise ChugoError(f'vehicle description: {path} is not valid YAML: {exc}') from None
     return vehicle_from_dict(document)

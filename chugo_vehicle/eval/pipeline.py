@@ -40,6 +40,7 @@ from types import SimpleNamespace
 import numpy as np
 import yaml
 
+from chugo_vehicle import yamlio
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.params import (bridge_settings, bridge_specs,
@@ -83,7 +84,7 @@ def read_controller_yaml(path: str | Path | None = None) -> dict:
     """Return config/controller.yaml (or ``path``) as a dict."""
     path = Path(path) if path is not None else config_path('controller.yaml')
     try:
-        document = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+        document = yamlio.safe_load(path.read_text(encoding='utf-8')) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ChugoError(f'cannot read {path}: {exc}') from None
     if not isinstance(document, dict):
@@ -177,7 +178,7 @@ def build_simulator(args: argparse.Namespace):
         name, text = item.split(':=', 1)
         if name not in raw:
             raise ChugoError(f'vehicle_sim has no parameter {name!r}')
-        raw[name] = yaml.safe_load(text)
+        raw[name] = yamlio.safe_load(text)
     return vehicle_sim.build_simulator(vehicle_sim.validate(raw))
 
 

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from chugo_vehicle import yamlio
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.sensors import CHANNELS
 from chugo_vehicle.core.validation import is_integer_multiple, mapping, number
@@ -44,7 +45,7 @@ def _num(raw: Mapping, key: str, where: str, default=None, *, positive=False,
 def _read_yaml(path: str | Path, what: str) -> Any:
     path = Path(path)
     try:
-        return yaml.safe_load(path.read_text(encoding='utf-8'))
+        return yamlio.safe_load(path.read_text(encoding='utf-8'))
     except OSError as exc:
         raise ChugoError(f'{what}: cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
