@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import math
 
 from mcap.records import Schema
-from mcap_ros2.decoder import DecoderFactory
 
 from chugo_vehicle.bag.cdr import header_stamp_ns
+from chugo_vehicle.bag.fast_decode import DecoderFactory
 from chugo_vehicle.bag.reader import BagReader
 from chugo_vehicle.core.errors import ChugoError
 

@@ -16,9 +16,9 @@ from typing import Iterable
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
+from chugo_vehicle.bag.fast_decode import DecoderFactory
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import BodyConfiguration
 from chugo_vehicle.core.metrics import RunSeries
