@@ -16,9 +16,10 @@ what it returns next to it, with the same log time:
 
 Every transform carries the stamp of the message it came from.
 
-Cost: the recorder feeds every message through here, so the four source types are read and
-TFMessage is written with ``struct`` straight on little-endian CDR (what Fast DDS sends),
-the URDF's frame names encoded once; other encodings go through rosbags. The bytes are
+Cost: the recorder feeds every message through here, so the odometry and joint states are
+read (:mod:`chugo_vehicle.bag.fast_decode`) and TFMessage is written with ``struct`` straight
+on little-endian CDR (what Fast DDS sends), the URDF's frame names encoded once; other
+encodings go through rosbags. The bytes are
 those rosbags' serializer writes (test/test_bag_tf.py), the maths in the same operation
 order as before, so the numbers are bit for bit the same.
 """
@@ -31,6 +32,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from chugo_vehicle.bag.fast_decode import decode_joint_state, decode_odometry
 from chugo_vehicle.core.errors import ChugoError
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
@@ -101,52 +103,26 @@ def parse_urdf_joints(urdf: str) -> dict:
 
 
 # ------------------------------------------------------------ CDR (little endian)
-# Alignment counts from the end of the 4-byte encapsulation header, as CDR does.
-_CDR_LE = b'\x00\x01'
+# Read with bag/fast_decode.py; written here (alignment counts from the end of the 4-byte
+# encapsulation header, as CDR does).
 _HEADER = b'\x00\x01\x00\x00'
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
 _POSE = struct.Struct('<7d')
 
 
-def _align(pos: int, size: int) -> int:
-    return pos + (-(pos - 4) % size)
-
-
-def _read_string(data, pos: int) -> tuple[str, int]:
-    pos = _align(pos, 4)
-    (length,) = _U32.unpack_from(data, pos)
-    pos += 4
-    return bytes(data[pos:pos + length - 1]).decode('utf-8'), pos + length
-
-
-def _read_header(data) -> tuple[int, int, str, int]:
-    sec, nanosec = _STAMP.unpack_from(data, 4)
-    frame_id, pos = _read_string(data, 12)
-    return sec, nanosec, frame_id, pos
-
-
-def _odometry_fields(data) -> tuple:
+def _odometry_fields(data, type_name) -> tuple:
     """Return (sec, nanosec, frame_id, child_frame_id, (x, y, z, qx, qy, qz, qw))."""
-    sec, nanosec, frame_id, pos = _read_header(data)
-    child, pos = _read_string(data, pos)
-    return sec, nanosec, frame_id, child, _POSE.unpack_from(data, _align(pos, 8))
+    msg = decode_odometry(data)
+    return _decoded_odometry(_store().deserialize_cdr(bytes(data), type_name)
+                             if msg is None else msg)
 
 
-def _joint_state_fields(data) -> tuple:
+def _joint_state_fields(data, type_name) -> tuple:
     """Return (sec, nanosec, names, positions)."""
-    sec, nanosec, _, pos = _read_header(data)
-    pos = _align(pos, 4)
-    (count,) = _U32.unpack_from(data, pos)
-    pos += 4
-    names = []
-    for _ in range(count):
-        name, pos = _read_string(data, pos)
-        names.append(name)
-    pos = _align(pos, 4)
-    (count,) = _U32.unpack_from(data, pos)
-    pos = _align(pos + 4, 8)
-    return sec, nanosec, names, struct.unpack_from(f'<{count}d', data, pos)
+    msg = decode_joint_state(data)
+    return _decoded_joint_state(_store().deserialize_cdr(bytes(data), type_name)
+                                if msg is None else msg)
 
 
 def _decoded_odometry(msg) -> tuple:
@@ -228,8 +204,7 @@ class TfSynthesizer:
 
     def _on_truth(self, data, type_name) -> list:
         sec, nanosec, frame_id, child, (x, y, z, qx, qy, qz, qw) = \
-            _odometry_fields(data) if data[:2] == _CDR_LE else \
-            _decoded_odometry(_store().deserialize_cdr(bytes(data), type_name))
+            _odometry_fields(data, type_name)
         out = []
         if not self._world_odom_done:
             self._world_odom_done = True
@@ -243,18 +218,14 @@ class TfSynthesizer:
         return out
 
     def _on_odom(self, data, type_name) -> list:
-        sec, nanosec, frame_id, _, pose = \
-            _odometry_fields(data) if data[:2] == _CDR_LE else \
-            _decoded_odometry(_store().deserialize_cdr(bytes(data), type_name))
+        sec, nanosec, frame_id, _, pose = _odometry_fields(data, type_name)
         return [('/tf', _tf_cdr([(sec, nanosec, (frame_id or 'odom').encode(),
                                   ODOM_CHILD.encode(), pose)]))]
 
     def _on_joints(self, data, type_name) -> list:
         if not self._moving:
             return []
-        sec, nanosec, names, positions = \
-            _joint_state_fields(data) if data[:2] == _CDR_LE else \
-            _decoded_joint_state(_store().deserialize_cdr(bytes(data), type_name))
+        sec, nanosec, names, positions = _joint_state_fields(data, type_name)
         transforms = []
         for name, angle in zip(names, positions):
             joint = self._moving.get(name)
