@@ -172,6 +172,22 @@ def test_stamped_command_takes_effect_from_the_sample_after_its_stamp(
         probe.close()
 
 
+def _stamped_lockstep(ros_context, node_process):
+    """Start the node in lockstep with stamped commands; return (probe, command(t, vx))."""
+    from geometry_msgs.msg import TwistStamped
+    from node_helpers import stamp
+    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
+                   'lockstep_cmd_period_s:=0.05', 'cmd_wait_s:=5.0')
+    pub = probe.publisher(None, 'cmd_vel')
+
+    def command(t, vx):
+        msg = TwistStamped()
+        msg.header.stamp = stamp(t)
+        msg.twist.linear.x = float(vx)
+        pub.publish(msg)
+    return probe, command
+
+
 def test_lockstep_holds_every_sample_until_its_command_is_here(
         ros_context, node_process, prototype):
     """A boundary sample waiting for its command keeps waiting when the next sample comes.
@@ -180,19 +196,9 @@ def test_lockstep_holds_every_sample_until_its_command_is_here(
     can send the sample after a boundary sample before the driver's command for that
     boundary has reached this node; both are computed, in order, once it is here.
     """
-    from geometry_msgs.msg import TwistStamped
-    from node_helpers import stamp
     from chugo_vehicle.core.kinematics import Kinematics
-    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
-                   'lockstep_cmd_period_s:=0.05', 'cmd_wait_s:=5.0')
+    probe, command = _stamped_lockstep(ros_context, node_process)
     flat = [0.0] * 5
-    pub = probe.publisher(None, 'cmd_vel')
-
-    def command(t, vx):
-        msg = TwistStamped()
-        msg.header.stamp = stamp(t)
-        msg.twist.linear.x = float(vx)
-        pub.publish(msg)
 
     try:
         command(0.0, 0.1)
@@ -223,20 +229,11 @@ def test_lockstep_drops_a_stamped_command_of_the_last_episode(
     command; that copy can reach the generator after the reset (another topic than the
     reset service, no order between them).
     """
-    from geometry_msgs.msg import TwistStamped
-    from node_helpers import diagnostic_values, stamp
+    from node_helpers import diagnostic_values
     from std_srvs.srv import Trigger
     from chugo_vehicle.core.kinematics import Kinematics
-    probe = _start(ros_context, node_process, 'use_stamped_cmd_vel:=true',
-                   'lockstep_cmd_period_s:=0.05', 'cmd_wait_s:=5.0')
+    probe, command = _stamped_lockstep(ros_context, node_process)
     flat = [0.0] * 5
-    pub = probe.publisher(None, 'cmd_vel')
-
-    def command(t, vx):
-        msg = TwistStamped()
-        msg.header.stamp = stamp(t)
-        msg.twist.linear.x = float(vx)
-        pub.publish(msg)
 
     def send(t):
         probe.publisher(None, 'body_configuration').publish(_config(t, flat))
