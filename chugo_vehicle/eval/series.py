@@ -2,10 +2,11 @@
 
 Messages are decoded with the ``mcap`` and ``mcap-ros2-support`` readers straight from the
 schemas stored in the file, so any bag with the contract's topics works — recorded here or on
-a real robot. Samples are joined on ``header.stamp``: every control-path message carries the
-stamp of the sensor sample it answers (``docs/interfaces.md``), so ``wheel_states`` at t,
-``wheel_references`` and ``wheel_effort_commands`` stamped t and the ground truth at t are
-one row.
+a real robot; ``JointState`` and ``Odometry`` in little-endian CDR take a ``struct`` path of
+the same values (:mod:`chugo_vehicle.bag.fast_decode`). Samples are joined on
+``header.stamp``: every control-path message carries the stamp of the sensor sample it
+answers (``docs/interfaces.md``), so ``wheel_states`` at t, ``wheel_references`` and
+``wheel_effort_commands`` stamped t and the ground truth at t are one row.
 """
 from __future__ import annotations
 
