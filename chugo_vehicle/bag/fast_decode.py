@@ -2,11 +2,12 @@
 
 ``mcap_ros2``'s decoder interprets the stored schema field by field and reads a float64
 sequence one element at a time; an evaluation reads about 3700 ``JointState`` and
-``Odometry`` messages per 5 s run, and that took 0.25-0.28 s of CPU per bag, as long as the
-rest of a live graph's episode boundary. The layouts of ``sensor_msgs/msg/JointState`` and
-``nav_msgs/msg/Odometry`` are fixed by their ROS 2 definitions, so the two are read here with
-one ``struct`` call per field or sequence, into small objects with the same attributes and
-values as ``mcap_ros2``'s (lists of floats, strings, ``header.stamp.sec`` / ``nanosec``).
+``Odometry`` messages per 5 s run, and that took 0.25-0.28 s of CPU per bag (a live graph's
+whole episode costs 4-5 CPU-s), 0.10-0.12 s with this module. The layouts of
+``sensor_msgs/msg/JointState`` and ``nav_msgs/msg/Odometry`` are fixed by their ROS 2
+definitions, so the two are read here with one ``struct`` call per field or sequence, into
+small objects with the same attributes and values as ``mcap_ros2``'s (lists of floats,
+strings, ``header.stamp.sec`` / ``nanosec``).
 
 CDR (OMG CDR 1, what Fast DDS writes for ROS 2): a 4-byte encapsulation header; then every
 primitive aligned to its size, counted from the end of that header; a string is a uint32
