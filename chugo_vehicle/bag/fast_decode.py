@@ -29,7 +29,7 @@ _STAMP = struct.Struct('<iI').unpack_from
 _POINT = struct.Struct('<3d').unpack_from
 _QUATERNION = struct.Struct('<4d').unpack_from
 _COVARIANCE = struct.Struct('<36d').unpack_from
-#: encapsulation ids of plain little-endian CDR (XCDR1 and the id some writers use for it)
+#: the encapsulation id of plain little-endian CDR (CDR_LE), the only one read here
 _LITTLE = (b'\x00\x01',)
 
 
