@@ -219,8 +219,9 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
     from chugo_vehicle.paths import config_path
     tau_max = load_vehicle(config_path('vehicle.yaml')).motor.torque_limit_nm
     tag = f'garbage-{os.getpid()}'
-    summary = tmp_path / 'summary.json'
-    proc = _start_background(['flat', '--summary-json', str(summary)], tag)
+    summary, bag = tmp_path / 'summary.json', tmp_path / 'bag'
+    proc = _start_background(['flat', '--summary-json', str(summary), '--record', str(bag)],
+                             tag)
     driver = _Driver(ros_context)
     clock = driver.probe.collect(Clock, 'clock')
     types = {'body_tilt': Vector3Stamped, 'cmd_vel': Twist}
@@ -239,8 +240,14 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
         if proc.poll() is None:
             _interrupt(proc)
     assert sent > 200, 'the run ended before much garbage was sent'
-    efforts = [e for m in driver.torques for e in m.effort]
-    assert len(driver.torques) > 100
+    # Every torque the controller sent, from the run's bag: under load this test's own
+    # readers have stopped receiving after the first samples (5 of 406 torques, 2026-12-25,
+    # on the code before this session too), while the graph ran on.
+    from chugo_vehicle.eval.series import read_topics
+    recorded = [m for _, m in read_topics(bag, ['wheel_effort_commands'])
+                ['wheel_effort_commands']]
+    assert len(recorded) > 100
+    efforts = [e for m in recorded + driver.torques for e in m.effort]
     assert all(math.isfinite(e) and abs(e) <= tau_max * (1 + 1e-9) for e in efforts)
     assert proc.returncode == 0, err
     result = json.loads(summary.read_text())
