@@ -36,6 +36,8 @@ def _generic(type_name: str):
 
 def _plain(value):
     """Return a decoded message as nested dicts and lists (floats compared by their bits)."""
+    if hasattr(value, '_fields'):                  # the struct path's named tuples
+        return {k: _plain(getattr(value, k)) for k in value._fields}
     if isinstance(value, float):
         return ('f', struct.pack('<d', value))
     if isinstance(value, (int, str)) or value is None:

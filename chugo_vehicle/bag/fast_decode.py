@@ -6,7 +6,7 @@ sequence one element at a time; an evaluation reads about 3700 ``JointState`` an
 whole episode costs 4-5 CPU-s), 0.10-0.12 s with this module. The layouts of
 ``sensor_msgs/msg/JointState`` and ``nav_msgs/msg/Odometry`` are fixed by their ROS 2
 definitions, so the two are read here with one ``struct`` call per field or sequence, into
-small objects with the same attributes and values as ``mcap_ros2``'s (lists of floats,
+named tuples with the same attributes and values as ``mcap_ros2``'s objects (lists of floats,
 strings, ``header.stamp.sec`` / ``nanosec``).
 
 CDR (OMG CDR 1, what Fast DDS writes for ROS 2): a 4-byte encapsulation header; then every
@@ -20,6 +20,7 @@ that decoder's does.
 """
 from __future__ import annotations
 
+from collections import namedtuple
 import struct
 
 from mcap_ros2.decoder import DecoderFactory as _Ros2DecoderFactory
@@ -33,110 +34,18 @@ _COVARIANCE = struct.Struct('<36d').unpack_from
 _LITTLE = (b'\x00\x01',)
 
 
-class _Record:
-    """A decoded message: attributes only (``mcap_ros2``'s decoded objects are the same)."""
-
-    __slots__ = ()
-
-    def __repr__(self) -> str:
-        fields = ', '.join(f'{k}={getattr(self, k)!r}' for k in self.__slots__)
-        return f'{type(self).__name__}({fields})'
-
-    def __eq__(self, other) -> bool:
-        return type(self) is type(other) and \
-            all(getattr(self, k) == getattr(other, k) for k in self.__slots__)
-
-
-class Time(_Record):
-    """builtin_interfaces/msg/Time."""
-
-    __slots__ = ('sec', 'nanosec')
-
-    def __init__(self, sec: int, nanosec: int):
-        self.sec, self.nanosec = sec, nanosec
-
-
-class Header(_Record):
-    """std_msgs/msg/Header."""
-
-    __slots__ = ('stamp', 'frame_id')
-
-    def __init__(self, stamp: Time, frame_id: str):
-        self.stamp, self.frame_id = stamp, frame_id
-
-
-class JointState(_Record):
-    """sensor_msgs/msg/JointState."""
-
-    __slots__ = ('header', 'name', 'position', 'velocity', 'effort')
-
-    def __init__(self, header, name, position, velocity, effort):
-        self.header, self.name = header, name
-        self.position, self.velocity, self.effort = position, velocity, effort
-
-
-class Vector(_Record):
-    """geometry_msgs/msg/Point or Vector3."""
-
-    __slots__ = ('x', 'y', 'z')
-
-    def __init__(self, x: float, y: float, z: float):
-        self.x, self.y, self.z = x, y, z
-
-
-class Quaternion(_Record):
-    """geometry_msgs/msg/Quaternion."""
-
-    __slots__ = ('x', 'y', 'z', 'w')
-
-    def __init__(self, x: float, y: float, z: float, w: float):
-        self.x, self.y, self.z, self.w = x, y, z, w
-
-
-class Pose(_Record):
-    """geometry_msgs/msg/Pose."""
-
-    __slots__ = ('position', 'orientation')
-
-    def __init__(self, position: Vector, orientation: Quaternion):
-        self.position, self.orientation = position, orientation
-
-
-class Twist(_Record):
-    """geometry_msgs/msg/Twist."""
-
-    __slots__ = ('linear', 'angular')
-
-    def __init__(self, linear: Vector, angular: Vector):
-        self.linear, self.angular = linear, angular
-
-
-class PoseWithCovariance(_Record):
-    """geometry_msgs/msg/PoseWithCovariance."""
-
-    __slots__ = ('pose', 'covariance')
-
-    def __init__(self, pose: Pose, covariance: list):
-        self.pose, self.covariance = pose, covariance
-
-
-class TwistWithCovariance(_Record):
-    """geometry_msgs/msg/TwistWithCovariance."""
-
-    __slots__ = ('twist', 'covariance')
-
-    def __init__(self, twist: Twist, covariance: list):
-        self.twist, self.covariance = twist, covariance
-
-
-class Odometry(_Record):
-    """nav_msgs/msg/Odometry."""
-
-    __slots__ = ('header', 'child_frame_id', 'pose', 'twist')
-
-    def __init__(self, header, child_frame_id, pose, twist):
-        self.header, self.child_frame_id, self.pose, self.twist = \
-            header, child_frame_id, pose, twist
+# The decoded messages: named tuples with the fields of their ROS types (read-only; what
+# mcap_ros2's decoded objects are read for: attributes).
+Time = namedtuple('Time', 'sec nanosec')
+Header = namedtuple('Header', 'stamp frame_id')
+JointState = namedtuple('JointState', 'header name position velocity effort')
+Vector = namedtuple('Vector', 'x y z')                  # Point and Vector3
+Quaternion = namedtuple('Quaternion', 'x y z w')
+Pose = namedtuple('Pose', 'position orientation')
+Twist = namedtuple('Twist', 'linear angular')
+PoseWithCovariance = namedtuple('PoseWithCovariance', 'pose covariance')
+TwistWithCovariance = namedtuple('TwistWithCovariance', 'twist covariance')
+Odometry = namedtuple('Odometry', 'header child_frame_id pose twist')
 
 
 def _align(offset: int, size: int) -> int:
