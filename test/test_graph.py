@@ -211,6 +211,37 @@ def _garbage_messages(t):
     return out
 
 
+def test_an_outside_reader_of_the_truth_does_not_start_the_run_early(ros_context, tmp_path):
+    # The driver holds sample 0 by subscribing to sim/odom last. Another reader of sim/odom
+    # (a test, `ros2 topic echo`, Foxglove) used to stand in for it: the simulator started
+    # before the driver listened, waited at the first command boundary for the command the
+    # driver never saw the sample for, and lost 10 s (2026-12-25: 3 of 3 recorded runs).
+    from nav_msgs.msg import Odometry
+    from node_helpers import Probe
+    from sensor_msgs.msg import JointState
+    tag = f'outside-{os.getpid()}'
+    summary = tmp_path / 'summary.json'
+    probe = Probe(ros_context, 'outside_reader')
+    odom = probe.collect(Odometry, 'sim/odom')
+    probe.collect(JointState, 'sim/body_configuration')
+    proc = _start_background(['flat', '--summary-json', str(summary),
+                              '--record', str(tmp_path / 'bag')], tag)
+    try:
+        assert probe.spin_until(lambda: proc.poll() is not None, 120.0), 'the run hung'
+        out, err = proc.communicate(timeout=60)
+    finally:
+        probe.close()
+        if proc.poll() is None:
+            _interrupt(proc)
+    assert proc.returncode == 0, err
+    result = json.loads(summary.read_text())
+    assert result['outcome'] == 'success'
+    # sample 0 is always one missed cycle: stamp 0 is "unstamped", no node answers it
+    assert (int(result['missed_cmd_vel']), int(result['missed_cycles'])) == (0, 1), result
+    assert len(odom) > 300           # the outside reader got the run's samples too
+    assert _tagged_processes(tag) == []
+
+
 def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, tmp_path):
     from geometry_msgs.msg import Twist, Vector3Stamped
     from rosgraph_msgs.msg import Clock
@@ -240,9 +271,8 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
         if proc.poll() is None:
             _interrupt(proc)
     assert sent > 200, 'the run ended before much garbage was sent'
-    # Every torque the controller sent, from the run's bag: under load this test's own
-    # readers have stopped receiving after the first samples (5 of 406 torques, 2026-12-25,
-    # on the code before this session too), while the graph ran on.
+    # Every torque the controller sent, from the run's bag: this test's own readers see only
+    # the samples that came while it was sending (it stops spinning after 4000 messages).
     from chugo_vehicle.eval.series import read_topics
     recorded = [m for _, m in read_topics(bag, ['wheel_effort_commands'])
                 ['wheel_effort_commands']]
@@ -253,6 +283,7 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
     result = json.loads(summary.read_text())
     assert result['outcome'] in ('success', 'failure', 'timeout')
     assert int(result['rejected_commands']) == 0       # nothing malformed reached the sim
+    assert int(result['missed_cmd_vel']) == 0          # no garbage stood in for the driver
     assert _tagged_processes(tag) == []
 
 

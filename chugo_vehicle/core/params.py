@@ -166,6 +166,10 @@ def allocation_for(model: str) -> str:
 #: ``chugo run``'s driver, in lockstep: one stamped cmd_vel per this much sim time, and the
 #: simulator waits for each before its next sample (vehicle_sim ``lockstep_cmd_period_s``).
 LOCKSTEP_CMD_PERIOD_S = 0.05
+#: ``chugo run``'s driver node (graph/driver.py): the simulator's ``start_reader``. Its late
+#: ``sim/odom`` reader holds sample 0 until the rest of the graph is up; no other reader of
+#: ``sim/odom`` may stand in for it.
+DRIVER_NODE = 'chugo_run'
 #: ``chugo run`` in lockstep: the wall-time bound of the control nodes' waits for a message of
 #: the same cycle (the reference generator's ``cmd_wait_s``, the controller's
 #: ``reference_wait_s``). In lockstep these waits end when the message arrives, never by the

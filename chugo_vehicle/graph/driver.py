@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 from chugo_vehicle.core.errors import ChugoError
-from chugo_vehicle.core.params import LOCKSTEP_CMD_PERIOD_S
+from chugo_vehicle.core.params import DRIVER_NODE, LOCKSTEP_CMD_PERIOD_S
 from chugo_vehicle.eval.stages import Driver
 from chugo_vehicle.graph.alpha_error import AlphaErrorMonitor
 
@@ -46,7 +46,7 @@ class GraphDriver:
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.stop = stop
-        self.node = rclpy.create_node('chugo_run', context=self.context)
+        self.node = rclpy.create_node(DRIVER_NODE, context=self.context)
         # the events executor takes the driver's ~300 messages per simulated second at about
         # half the single-threaded executor's CPU (bench/results/loop_profile.md)
         self.executor = EventsExecutor(context=self.context)

@@ -15,6 +15,7 @@ import sys
 import time
 
 from chugo_vehicle.core.errors import ChugoError
+from chugo_vehicle.core.params import DRIVER_NODE
 from chugo_vehicle.nodes._main import CONTROL_NODES
 
 #: The wall time a switch of the recorder's bag may take (it writes the closing bag's summary).
@@ -274,7 +275,7 @@ class EpisodeGraph:
         sim = sim_argv(first, live or self.recording) + [
             '-p', f'min_subscribers:={1 if ros2_control else n}',
             '-p', f'min_analog_subscribers:={1 if ros2_control else 1 + rec}',
-            '-p', f'min_truth_subscribers:={1 + rec}']
+            '-p', f'min_truth_subscribers:={1 + rec}', '-p', f'start_reader:={DRIVER_NODE}']
         if together:       # its wait for readers now covers the control nodes' start-up too
             self.supervisor.start('vehicle_sim', sim + [
                 '-p', f'graph_wait_s:={GRAPH_UP_S + 10.0!r}'])

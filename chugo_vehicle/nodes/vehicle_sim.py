@@ -186,6 +186,17 @@ class VehicleSimNode(Node):
         response.message = f'episode {self.episode} started'
         return response
 
+    def _start_reader_here(self) -> bool:
+        """Return whether ``start_reader`` (if set) reads ``sim/odom``.
+
+        The counts alone let any reader of the truth stand in for the driver that holds
+        sample 0 by subscribing last: the run then started before the driver listened and
+        waited ``lockstep_timeout_s`` at the first command boundary for its command.
+        """
+        name = self.params.start_reader
+        return not name or any(info.node_name == name for info in
+                               self.get_subscriptions_info_by_topic(self._odom_pub.topic_name))
+
     def _on_start_timer(self):
         now = time.monotonic()
         ready = self._wheel_pub.get_subscription_count() >= self.params.min_subscribers and \
@@ -194,7 +205,7 @@ class VehicleSimNode(Node):
             min(self._odom_pub.get_subscription_count(),
                 self._config_pub.get_subscription_count()) >= \
             self.params.min_truth_subscribers and \
-            self.count_publishers(self._command_topic) > 0
+            self.count_publishers(self._command_topic) > 0 and self._start_reader_here()
         if not ready:
             self._graph_ready_since = None
         elif self._graph_ready_since is None:

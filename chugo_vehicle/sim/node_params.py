@@ -43,6 +43,7 @@ class SimNodeParams:
     min_subscribers: int
     min_analog_subscribers: int
     min_truth_subscribers: int
+    start_reader: str
     lockstep_cmd_period_s: float
     step_height_m: float | None
     slope_angle_deg: float | None
@@ -81,6 +82,9 @@ SPECS = (
               'bridge, recorder, ...) to wait for before sample 0', 0, 100),
     ParamSpec('min_truth_subscribers', 0, 'lockstep: sim/odom and sim/body_configuration '
               'subscribers (a driver, recorder, ...) to wait for before sample 0', 0, 100),
+    ParamSpec('start_reader', '', 'lockstep: sample 0 also waits for a sim/odom reader of '
+              'the node of this name (a driver that holds sample 0 by subscribing last; '
+              'other readers do not count for it); empty = readers by count only'),
     ParamSpec('lockstep_cmd_period_s', 0.0, 'lockstep: also wait for a cmd_vel '
               '(TwistStamped) stamped with each sample that crosses a multiple of this '
               'period [s] (a driver that promises one); 0 = off', 0.0, 10.0),
@@ -142,6 +146,7 @@ def validate(raw: dict) -> SimNodeParams:
         min_subscribers=int(raw['min_subscribers']),
         min_analog_subscribers=int(raw['min_analog_subscribers']),
         min_truth_subscribers=int(raw['min_truth_subscribers']),
+        start_reader=str(raw['start_reader']).strip(),
         lockstep_cmd_period_s=floats['lockstep_cmd_period_s'],
         wheel_model=str(raw['wheel_model']).strip() or None,
         gui=bool(raw['gui']), exit_on_end=bool(raw['exit_on_end']),
