@@ -236,8 +236,7 @@ def test_an_outside_reader_of_the_truth_does_not_start_the_run_early(ros_context
     assert proc.returncode == 0, err
     result = json.loads(summary.read_text())
     assert result['outcome'] == 'success'
-    # sample 0 is always one missed cycle: stamp 0 is "unstamped", no node answers it
-    assert (int(result['missed_cmd_vel']), int(result['missed_cycles'])) == (0, 1), result
+    assert (int(result['missed_cmd_vel']), int(result['missed_cycles'])) == (0, 0), result
     assert len(odom) > 300           # the outside reader got the run's samples too
     assert _tagged_processes(tag) == []
 

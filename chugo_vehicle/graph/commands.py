@@ -88,6 +88,10 @@ def sim_argv(args, live: bool = False) -> list[str]:
                  f'exit_on_end:={"false" if live else "true"}']
     if not args.realtime:   # a lost sample's repair must not count as a missed cycle
         overrides.append(f'lockstep_timeout_s:={LOCKSTEP_TIMEOUT_S!r}')
+        if args.interface != 'ros2_control':
+            # the control nodes never answer sample 0 (stamp 0 reads as unstamped, their
+            # stamp policy rejects it): waiting for that answer cost every episode 50 ms
+            overrides.append('first_sample_wait_s:=0.0')
     if args.profile:
         overrides.append(f'profile:={args.profile}')
     if args.height is not None:

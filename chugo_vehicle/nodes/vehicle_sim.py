@@ -53,11 +53,6 @@ __all__ = ['MODES', 'PARAMETERS', 'SimNodeParams', 'VehicleSimNode', 'build_simu
 #: robot_description: reliable, transient local (late joiners get the URDF).
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Lockstep, native interface: how long sample 0 waits for an answer. The control nodes'
-#: stamp policy rejects stamp 0 (core/stamps.py), so none comes and sample 0 always ended
-#: as a missed cycle after the full ``lockstep_timeout_s`` (2 s of wall per episode); it
-#: is still counted as one, with the held (zero) torques, only sooner.
-FIRST_SAMPLE_WAIT_S = 0.05
 #: [s] wall time sample 0 waits once its readers are discovered, so that the reliable
 #: endpoints are matched both ways (not again for the same endpoints at a reset)
 SETTLE_S = 0.3
@@ -112,8 +107,8 @@ class VehicleSimNode(Node):
         self._timer = self.create_timer(period, self._on_timer, clock=self._steady)
         self._timer.cancel()
         self._first_timer = self.create_timer(
-            min(FIRST_SAMPLE_WAIT_S, self.params.lockstep_timeout_s), self._on_first_timer,
-            clock=self._steady)
+            max(1e-3, min(self.params.first_sample_wait_s, self.params.lockstep_timeout_s)),
+            self._on_first_timer, clock=self._steady)
         self._first_timer.cancel()
         self._build_messages()
         self._desc_pub.publish(String(data=self.sim.urdf))
@@ -221,9 +216,12 @@ class VehicleSimNode(Node):
         self._publish(self.sim.sample())
         self._timer.reset()
         if self.params.mode == 'lockstep' and self._face is None and \
-                self.sim.sample().stamp_ns == 0 and \
-                self.params.lockstep_timeout_s > FIRST_SAMPLE_WAIT_S:
-            self._first_timer.reset()
+                self.sim.sample().stamp_ns == 0:
+            wait = self.params.first_sample_wait_s
+            if wait <= 0.0:          # no answer is coming: zero torques, and on
+                self._advance()
+            elif self.params.lockstep_timeout_s > wait:
+                self._first_timer.reset()
 
     def _endpoints(self) -> frozenset:
         """Return the GIDs of the readers sample 0 waits for and of the command's writers."""
@@ -242,8 +240,8 @@ class VehicleSimNode(Node):
             return
         self.missed_cycles += 1
         self.get_logger().info(
-            f'no command for sample 0 within {FIRST_SAMPLE_WAIT_S} s (the stamp policy '
-            'rejects stamp 0): holding the zero torques (1 missed)')
+            f'no command for sample 0 within {self.params.first_sample_wait_s} s (the '
+            'stamp policy rejects stamp 0): holding the zero torques (1 missed)')
         self._advance()
 
     def _refuse_changes(self, changes):

@@ -39,6 +39,7 @@ class SimNodeParams:
     control_rate_hz: float
     physics_rate_hz: float
     lockstep_timeout_s: float
+    first_sample_wait_s: float
     graph_wait_s: float
     min_subscribers: int
     min_analog_subscribers: int
@@ -73,6 +74,10 @@ SPECS = (
               'control rate', 1.0, 10000.0),
     ParamSpec('lockstep_timeout_s', 2.0, 'wall time to wait for a command before a missed '
               'cycle [s]', 0.001, 60.0),
+    ParamSpec('first_sample_wait_s', 0.05, 'lockstep: wall time to wait for an answer to '
+              'sample 0 before stepping on with zero torques (a missed cycle) [s]; the '
+              "package's nodes never answer it (stamp 0 reads as unstamped); 0 = step on at "
+              'once, not counted as missed', 0.0, 60.0),
     ParamSpec('graph_wait_s', 5.0, 'lockstep: before sample 0, wait at most this long '
               '[s, wall] for the readers the min_*subscribers parameters ask for and a '
               'wheel_effort_commands publisher', 0.0, 60.0),
@@ -131,7 +136,8 @@ def validate(raw: dict) -> SimNodeParams:
     check_ranges(SPECS, raw)
     floats = {name: number(raw[name], f'parameter {name}')
               for name in ('control_rate_hz', 'physics_rate_hz', 'lockstep_timeout_s',
-                           'graph_wait_s', 'lockstep_cmd_period_s', *_OPTIONAL)}
+                           'first_sample_wait_s', 'graph_wait_s', 'lockstep_cmd_period_s',
+                           *_OPTIONAL)}
     optional = {name: None if floats[name] < 0.0 else floats[name] for name in _OPTIONAL}
     if not str(raw['scenario']).strip():
         raise ChugoError('parameter scenario: must not be empty')
@@ -142,7 +148,9 @@ def validate(raw: dict) -> SimNodeParams:
         scenario=str(raw['scenario']).strip(), profile=str(raw['profile']).strip(),
         mode=str(raw['mode']).strip().lower(), seed=int(raw['seed']),
         control_rate_hz=floats['control_rate_hz'], physics_rate_hz=floats['physics_rate_hz'],
-        lockstep_timeout_s=floats['lockstep_timeout_s'], graph_wait_s=floats['graph_wait_s'],
+        lockstep_timeout_s=floats['lockstep_timeout_s'],
+        first_sample_wait_s=floats['first_sample_wait_s'],
+        graph_wait_s=floats['graph_wait_s'],
         min_subscribers=int(raw['min_subscribers']),
         min_analog_subscribers=int(raw['min_analog_subscribers']),
         min_truth_subscribers=int(raw['min_truth_subscribers']),
