@@ -12,8 +12,10 @@ chosen on it), next to the estimator's own RMS, the share of its squared error w
 flat away from the jumps, and how many samples the
 sensors need before a jump can be seen:
 
-- the front axle's height noise: the RMS error of the published θa and θb on the flat,
-  times the front link (joint 1 to front axle) and the rear link;
+- the front axle's height noise relative to the middle axle: joint 1 sits on the middle
+  axle, so the front axle is the front link (joint 1 to front axle) turned by θa + θb, and
+  its height carries the front link times the error of the published θa + θb (RMS on the
+  flat); the middle axle's own place on the trail adds to that, so this is a lower bound;
 - the axle's rise per sample after the jump, v·dt·sin(Δα) at the measured axle speed;
 - the samples until the rise exceeds 3 standard deviations of the difference of two
   noisy heights (3·√2·σ).
@@ -64,13 +66,14 @@ def _series(topics: dict):
     return np.array(times), np.array(est), np.array(tru), np.array(speed)
 
 
-def analyse(times, est, tru, speed, dt: float, links: tuple) -> dict:
+def analyse(times, est, tru, speed, dt: float, front_link: float) -> dict:
     """Return the per-group figures of one run (see the module docstring)."""
     alpha_e, alpha_t = np.degrees(est[:, 2:]), np.degrees(tru[:, 2:])
     n = len(times)
     flat_all = np.all(np.abs(alpha_t) < FLAT_DEG, axis=1)
-    angle_rms = np.sqrt(np.mean((est[flat_all, :2] - tru[flat_all, :2]) ** 2, axis=0))
-    sigma_z = math.hypot(links[0] * angle_rms[0], links[1] * angle_rms[1])
+    angle_err = est[flat_all, :2] - tru[flat_all, :2]
+    angle_rms = np.sqrt(np.mean(angle_err ** 2, axis=0))
+    sigma_z = front_link * float(np.sqrt(np.mean(angle_err.sum(axis=1) ** 2)))
     groups = {}
     for k, group in enumerate(GROUPS):
         err2 = (alpha_e[:, k] - alpha_t[:, k]) ** 2
@@ -112,7 +115,7 @@ def main(argv=None) -> int:
     parser.add_argument('--out', type=Path, default=OUT)
     args = parser.parse_args(argv)
     vehicle = load_vehicle(config_path('vehicle.yaml'))
-    links = (vehicle.links['front'].length_m, vehicle.links['rear'].length_m)
+    front_link = vehicle.links['front'].length_m
     report = {'profile': args.profile, 'controller': 'proposed', 'engine': 'core',
               'seeds': list(range(args.seeds)), 'jump_deg': JUMP_DEG, 'window_samples': WINDOW,
               'flat_deg': FLAT_DEG, 'scenarios': {}}
@@ -123,7 +126,7 @@ def main(argv=None) -> int:
                                  engine='core', keep_topics=True)
             times, est, tru, speed = _series(result.extra['topics'])
             dt = float(np.median(np.diff(times)))
-            row = analyse(times, est, tru, speed, dt, links)
+            row = analyse(times, est, tru, speed, dt, front_link)
             row.update(seed=seed, outcome=result.outcome)
             runs.append(row)
         mean = {}
