@@ -81,9 +81,10 @@ def test_parallel_graph_runs_take_domains_of_their_own_and_equal_the_core(monkey
 def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):
     """``run_many(..., 'live')`` as chugo experiment calls it: modes, recording and jobs.
 
-    A graph holds one controller mode; recorded and unrecorded runs go to separate graphs;
-    each group is split into at most ``jobs`` batches; the kept bags and measure flags are
-    the experiment's plan (the cell runs measured, the first seed's bag kept).
+    A graph holds one controller mode; runs whose bags are kept, runs only measured and
+    unrecorded runs go to separate graphs; each group is split into at most ``jobs``
+    batches, the kept ones into one; the kept bags and measure flags are the experiment's
+    plan (the cell runs measured, the first seed's bag kept).
     """
     import chugo_vehicle.eval.episode as episode
     graphs, dies = [], {'at': 3}
@@ -112,10 +113,13 @@ def test_live_engine_plans_one_graph_per_mode_and_job(monkeypatch, tmp_path):
     results = run_many(specs, 'live', jobs=2, bags_dir=str(tmp_path), record=record,
                        measure_all=False)
     assert [r.spec for r in results] == specs and all(r.success for r in results)
-    assert sorted(len(g[0]) for g in graphs) == [1, 1, 2, 2, 2, 2]
+    # per mode: its two kept bags in one graph, the two measured runs and (proposed) the two
+    # sweep runs in a graph per job each
+    assert sorted(len(g[0]) for g in graphs) == [1, 1, 1, 1, 1, 1, 2, 2]
     for batch, measure, bags in graphs:
         assert len({s.controller for s in batch}) == 1
         assert measure == [s.height_m is None for s in batch]
         assert len(set(measure)) == 1                     # recorded apart from unrecorded
         assert bags == [tmp_path / s.label() if s.label() in record else None for s in batch]
+        assert len({b is None for b in bags}) == 1        # kept apart from measured only
     assert sum(len(g[0]) for g in graphs) == len(specs) == 10

@@ -26,6 +26,7 @@ class RecorderConfig:
     discovery_period_s: float
     writer: WriterOptions
     complete_wait_s: float = 10.0
+    synthesize_tf: bool = True
 
 
 def recorder_specs() -> list[ParamSpec]:
@@ -37,6 +38,8 @@ def recorder_specs() -> list[ParamSpec]:
         ParamSpec('topics', (), 'topics to record; empty = every topic of '
                   'docs/interfaces.md'),
         ParamSpec('all_topics', False, 'record every topic in the graph'),
+        ParamSpec('synthesize_tf', True, 'also write /tf and /tf_static computed from the '
+                  'recorded robot_description, odometry and joint states'),
         ParamSpec('discovery_period_s', 0.5, 'graph re-check period [s]', 0.05, 10.0),
         ParamSpec('flush_period_s', 0.5, 'max age of unflushed data [s]', 0.05, 1.0),
         ParamSpec('complete_wait_s', 10.0, 'under sim time, the longest wait at a close for '
@@ -66,7 +69,8 @@ def recorder_settings(values: Mapping[str, Any]) -> RecorderConfig:
         output=output, name=name, topics=tuple(t for t in (values['topics'] or []) if t),
         all_topics=bool(values['all_topics']),
         discovery_period_s=float(values['discovery_period_s']), writer=writer,
-        complete_wait_s=float(values['complete_wait_s']))
+        complete_wait_s=float(values['complete_wait_s']),
+        synthesize_tf=bool(values['synthesize_tf']))
 
 
 @dataclass(frozen=True)

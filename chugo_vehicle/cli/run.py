@@ -47,6 +47,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--controller', default='proposed', choices=CONTROLLERS,
                         help='reference model of the reference_generator')
     parser.add_argument('--record', metavar='DIR', help='record a bag into DIR')
+    parser.add_argument('--record-topics', metavar='T1,T2,...',
+                        help='with --record: record only these topics, without synthesised '
+                        '/tf (default: every topic of docs/interfaces.md, and /tf); the '
+                        'simulator waits for the recorder only on the topics it records')
     parser.add_argument('--seed', type=int, default=0,
                         help='seed of the sensor noise and the physical perturbations')
     episodes = parser.add_mutually_exclusive_group()
@@ -147,6 +151,8 @@ def _validate(args, scenarios) -> None:
     if _live(args) and len({traction_mu(a) for a in args.episode_args}) > 1:
         raise ChugoError('the traction mode fixes mu_hat for the graph: its episodes need one '
                          'floor friction (or --traction-mu)')
+    if args.record_topics is not None:
+        args.record_topics = _record_topics(args)
     if args.record:
         _check_record_dir(Path(args.record))
         if _live(args):
@@ -216,6 +222,25 @@ def _profiles() -> tuple:
     """Return the physics profile names of config/sim.yaml."""
     from chugo_vehicle.sim.config import profile_names
     return profile_names()
+
+
+def _record_topics(args) -> tuple:
+    """Return the topics of ``--record-topics`` (relative names, in order, once each)."""
+    if not args.record:
+        raise ChugoError('--record-topics needs --record DIR')
+    if args.video is not None:
+        raise ChugoError('--video renders from a whole recording: not with --record-topics')
+    topics = []
+    for name in (n.strip() for n in args.record_topics.split(',')):
+        if not name:
+            continue
+        if not all(c.isalnum() or c in '_/' for c in name) or '//' in name:
+            raise ChugoError(f'--record-topics: {name!r} is not a topic name')
+        if name.lstrip('/') not in topics:
+            topics.append(name.lstrip('/'))
+    if not topics:
+        raise ChugoError('--record-topics: no topic given')
+    return tuple(topics)
 
 
 def _check_record_dir(path: Path) -> None:

@@ -141,6 +141,8 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
         argv = [_chugo(), 'run', *run_argv(spec), '--summary-json', str(summary_path)]
         if bag is not None:
             argv += ['--record', str(bag)]
+            if record is None:       # a bag only the measurement reads
+                argv += measured_topics_argv()
         start = time.monotonic()
         try:
             proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s,
@@ -155,6 +157,20 @@ def run_graph(spec: EpisodeSpec, *, record: Path | None = None, measure: bool = 
             return EpisodeResult(spec, 'error', tail[0], wall_s=wall)
         return _graph_result(spec, summary, wall, bag if measure else None,
                              str(record) if record is not None else None)
+
+
+def measured_topics_argv() -> list[str]:
+    """Return the ``chugo run`` arguments that record only what a measurement reads.
+
+    The bag of a measured run that nobody keeps is read once, by
+    :func:`chugo_vehicle.eval.series.load_run`, and deleted: recording the rest of the graph
+    (raw bridge outputs, odometry, diagnostics, clock, synthesised /tf) into it cost the
+    recorder, and the control stack that writes its internal topics to DDS only while they
+    are read, CPU the lockstep loop shares (docs/performance.md, "Issue 12: what a
+    measurement records").
+    """
+    from chugo_vehicle.eval.series import TOPICS
+    return ['--record-topics', ','.join(TOPICS)]
 
 
 def _graph_result(spec: EpisodeSpec, summary: dict, wall: float, bag: Path | None,
@@ -238,6 +254,8 @@ def run_live(specs: Sequence[EpisodeSpec], *, measure=True, timeout_s: float = 6
                 '--episodes', str(episodes)]
         if recorded:
             argv += ['--record', str(bag_root)]
+            if all(k is None for k in keep):     # bags only the measurement reads
+                argv += measured_topics_argv()
 
         def settle(upto: int, reason: str | None, wall: float) -> None:
             """Give the result of every episode before ``upto`` not given yet."""
@@ -443,10 +461,12 @@ def run_many(specs: Sequence[EpisodeSpec], engine: str = 'core', jobs: int = 1,
 def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
     """Run specs on at most ``jobs`` live graphs at a time.
 
-    The specs of one controller mode (:func:`_graph_key`) share graphs, the recorded ones
-    apart from the unrecorded ones (a recorder costs about as much CPU as the control nodes), each
-    group split into ``jobs`` batches of about equal size. ``bags_dir``, ``record`` and
-    ``measure_all`` in ``kwargs`` plan the runs as :func:`planned_recording` says.
+    The specs of one controller mode (:func:`_graph_key`) share graphs, those whose bags are
+    kept (the whole graph recorded), those only measured (:func:`measured_topics_argv`) and
+    the unrecorded ones apart (a recorder costs about as much CPU as the control nodes), each
+    group split into ``jobs`` batches of about equal size (the few kept ones: one batch).
+    ``bags_dir``, ``record`` and ``measure_all`` in ``kwargs`` plan the runs as
+    :func:`planned_recording` says.
     """
     kwargs = dict(kwargs)
     planned = {k: kwargs.pop(k) for k in ('bags_dir', 'record', 'measure_all') if k in kwargs}
@@ -456,10 +476,13 @@ def _run_many_live(specs, jobs, finish, results, kwargs) -> list[EpisodeResult]:
     groups: dict[tuple, list[int]] = {}
     for index, spec in enumerate(specs):
         measure, keep = plans[index]
-        groups.setdefault((_graph_key(spec), measure or keep is not None), []).append(index)
+        # kept bags record the whole graph, measured ones only what is measured
+        kind = 'kept' if keep is not None else 'measured' if measure else 'unrecorded'
+        groups.setdefault((_graph_key(spec), kind), []).append(index)
     batches = []
-    for indices in groups.values():
-        count = min(jobs, len(indices))
+    for (_, kind), indices in groups.items():
+        # the kept bags (a cell's first seed) are few: one graph for them, not one per job
+        count = 1 if kind == 'kept' else min(jobs, len(indices))
         batches += [indices[k::count] for k in range(count)]
     if jobs > 1:
         kwargs.setdefault('env', _graph_env())

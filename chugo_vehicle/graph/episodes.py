@@ -10,6 +10,7 @@ in scenario, heights, friction, profile and seed; the controller mode fixes the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import json
 from pathlib import Path
 import sys
 import time
@@ -227,6 +228,8 @@ class EpisodeGraph:
         self.wheel_readers = 2
         self.in_process = False  # a control stack whose internal topics never touch DDS
         self.recorders = 0       # 1 while a recorder runs: it reads what the simulator writes
+        # --record-topics (relative names), None: the recorder's default, every contract topic
+        self.record_topics = getattr(args, 'record_topics', None)
         self.started = time.monotonic()
         self.crossed = None      # (wall s of the last boundary, monotonic time it ended)
 
@@ -262,20 +265,26 @@ class EpisodeGraph:
                 print('chugo run: warning: bag_recorder is not installed; not recording',
                       file=sys.stderr)
             else:
-                self.supervisor.start('bag_recorder', ['--ros-args', '-p', 'use_sim_time:=true',
-                                                       '-p', f'output:={episode.bag}'])
+                argv = ['--ros-args', '-p', 'use_sim_time:=true', '-p', f'output:={episode.bag}']
+                if self.record_topics is not None:
+                    argv += ['-p', f'topics:={json.dumps(list(self.record_topics))}',
+                             '-p', 'synthesize_tf:=false']
+                self.supervisor.start('bag_recorder', argv)
                 self.recording = True
-                self.recorders = 1      # nothing the simulator publishes may go unrecorded
+                self.recorders = 1      # sample 0 waits for it on every topic it records
         ros2_control = args.interface == 'ros2_control'
-        n, rec = self.wheel_readers + self.recorders, self.recorders
+        n = self.wheel_readers + self._recorders_of('wheel_states')
         # analog_inputs: the sensor bridge and the recorder, so that no run starts before
         # both are matched; sim/odom and ground truth: this run's driver
         # a recorded graph keeps the simulator up after the end (stopped after the recorder),
         # so its writers can still repeat samples the recorder lacks
         sim = sim_argv(first, live or self.recording) + [
             '-p', f'min_subscribers:={1 if ros2_control else n}',
-            '-p', f'min_analog_subscribers:={1 if ros2_control else 1 + rec}',
-            '-p', f'min_truth_subscribers:={1 + rec}', '-p', f'start_reader:={DRIVER_NODE}']
+            '-p', f'min_analog_subscribers:='
+                  f'{1 if ros2_control else 1 + self._recorders_of("analog_inputs")}',
+            '-p', f'min_truth_subscribers:='
+                  f'{1 + self._recorders_of("sim/odom", "sim/body_configuration")}',
+            '-p', f'start_reader:={DRIVER_NODE}']
         if together:       # its wait for readers now covers the control nodes' start-up too
             self.supervisor.start('vehicle_sim', sim + [
                 '-p', f'graph_wait_s:={GRAPH_UP_S + 10.0!r}'])
@@ -288,19 +297,24 @@ class EpisodeGraph:
             self.driver.prepare(boundary_services(self.recording))
         return self.recording
 
+    def _recorders_of(self, *topics: str) -> int:
+        """Return how many recorders read every one of ``topics`` (relative names)."""
+        wanted = self.record_topics
+        return self.recorders if wanted is None or all(t in wanted for t in topics) else 0
+
     def wait_for_graph(self, settle_s: float = GRAPH_SETTLE_S) -> None:
         """Wait until every reader of the simulator's first sample is matched.
 
         ``settle_s``: spin that long after, so new endpoints are matched both ways.
         """
-        driver, rec = self.driver, self.recorders
-        n = self.wheel_readers + rec
+        driver = self.driver
+        n = self.wheel_readers + self._recorders_of('wheel_states')
         # what the simulator publishes: read by the bridge (and the recorder) natively, by
         # the bridge alone in ros2_control mode (which republishes wheel_states)
         raw_topic = 'joint_states' if self.args.interface == 'ros2_control' else 'analog_inputs'
         # the control nodes' outputs exist before sample 0: the recorder must read them all
         # (it subscribes once it sees a topic's publisher), or their first samples go unrecorded
-        recorded = CONTROL_OUTPUTS if self.recording else ()
+        recorded = [t for t in CONTROL_OUTPUTS if self._recorders_of(t)]
         # the stack builds all four nodes before its shared wheel_states reader: that reader
         # matched, the internal readers (direct calls, no DDS endpoints) are there too
         internal = 0 if self.in_process else 1
@@ -310,7 +324,8 @@ class EpisodeGraph:
                    and driver.subscribers('wheel_references') >= internal
                    # matched TwistStamped readers: the reference generator, and the
                    # recorder once it has switched from the contract's Twist to ours
-                   and (self.args.no_cmd_vel or driver.cmd_matched() >= 1 + rec)
+                   and (self.args.no_cmd_vel or
+                        driver.cmd_matched() >= 1 + self._recorders_of('cmd_vel'))
                    and all(driver.reads('bag_recorder', t) for t in recorded),
                    driver, self.supervisor, GRAPH_UP_S, 'the control nodes did not come up')
         driver.spin(settle_s)

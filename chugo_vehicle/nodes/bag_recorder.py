@@ -13,7 +13,8 @@ the bag's end (:mod:`chugo_vehicle.bag.stream_ends`: a reliable stream whose los
 writer has yet to repeat), or after ``complete_wait_s``, with a warning naming the streams.
 ``/tf`` and ``/tf_static``
 (tf2_msgs/msg/TFMessage) are synthesised from the recorded odometry, joint states and URDF
-(:mod:`chugo_vehicle.bag.tf`) unless the graph publishes its own.
+(:mod:`chugo_vehicle.bag.tf`) unless the graph publishes its own (or ``synthesize_tf`` is
+off: a bag only a measurement reads, e.g. ``chugo run --record-topics``).
 
 ``~/switch_bag`` (std_srvs/Trigger) starts the next bag on a live recorder (the episode
 boundary of a live graph, docs/bags.md "One recorder, many bags"): it takes what the
@@ -342,6 +343,8 @@ class BagRecorder(Node):
 
     def _write_tf(self, topic, type_name, data, log_time, publish_time):
         """Write the /tf and /tf_static the message gives (bag/tf.py) beside it."""
+        if not self.config.synthesize_tf:
+            return
         for tf_topic, tf_data in self._tf.on_message(topic, type_name, data):
             if tf_topic in self._recording:    # the graph has its own: record that alone
                 continue
