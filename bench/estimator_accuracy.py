@@ -17,7 +17,9 @@ replaced in the core engine's estimator stage — every other change since is bi
 estimator of 2026-12-16); ``anchor`` with it but without the reversal hysteresis
 (``reverse_m`` 0, the estimator of the morning of 2026-12-19); ``after`` runs the estimator
 and config/controller.yaml as they are; ``chord`` is ``after`` with the middle group's
-adaptive chord switched on (``CHORD``; a candidate, off by default).
+adaptive chord switched on (``CHORD``; a candidate, off by default); ``front_corner`` is
+``after`` with the front group's chord from the corner it has just met (``FRONT_CORNER``;
+a candidate, off by default).
 
 Settings are chosen on other obstacle heights and seeds than the evaluation's (``--heights``,
 ``--seed-start``, e.g. ``--heights 0.06 0.12 --seed-start 10 --seeds 3 --out …``); the
@@ -56,8 +58,11 @@ ANCHOR = {'reverse_m': 0.0}
 #: A candidate, off by default: the middle group's adaptive chord (2026-12-20,
 #: docs/estimator.md "The adaptive chord"), chosen on the tuning plants.
 CHORD = {'straight_middle_m': 0.1, 'straight_tol_m': 0.001}
+#: A candidate, off by default: the front group's chord from the corner it has just met
+#: (2026-12-25, docs/estimator.md "The front's corner").
+FRONT_CORNER = {'front_corner_m': 0.004}
 VARIANTS = {'before': BEFORE, 'previous': PREVIOUS, 'anchor': ANCHOR, 'after': {},
-            'chord': CHORD}
+            'chord': CHORD, 'front_corner': FRONT_CORNER}
 #: A jump of the true α: this much between two samples [rad] ...
 JUMP_RAD = math.radians(20.0)
 #: ... and the window around it left out of the "outside jumps" RMS [s].

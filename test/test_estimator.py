@@ -310,3 +310,18 @@ def test_adaptive_chord_leaves_the_corners_to_the_chord(prototype, kind):
     fixed = _run(prototype, kind, straight_middle_m=0.0)[0]
     adaptive = _run(prototype, kind, **CHORD)[0]
     assert (adaptive[:, 1] ** 2).sum() <= (fixed[:, 1] ** 2).sum()
+
+
+def test_front_corner_candidate_takes_the_ramp_sooner_in_the_exact_scene(prototype):
+    # front_corner_m (off by default, docs/estimator.md "The front's corner"): once the
+    # front corner rule fires, α is the chord from the corner to the axle, not the newer
+    # half of the last chord. Measured two samples after the foot: 28.1° off, 38.9° on.
+    off = _run(prototype, 'slope')
+    on = _run(prototype, 'slope', front_corner_m=0.004)
+    assert np.array_equal(off[1], on[1])
+    foot = int(np.argmax(off[1][:, 2] > 20.0))
+    assert on[2][foot + 2, 2] > off[2][foot + 2, 2] + 5.0, (off[2][foot:foot + 4, 2],
+                                                            on[2][foot:foot + 4, 2])
+    assert np.abs(on[2][:foot - 2, 2]).max() < 5.0       # no corner on the flat before it
+    with pytest.raises(ChugoError, match='front_corner_m'):
+        ConfigurationEstimator(prototype, EstimatorSettings(front_corner_m=-0.001))

@@ -73,6 +73,10 @@ class EstimatorSettings:
     front_alpha_average: int = 1        # positions the front chord's end averages (0: all)
     rear_anchor: float = 0.25           # rear link's share in the front axle's anchor (0: off)
     reverse_m: float = 0.005            # backward travel that reverses the look-ahead (0: off)
+    # When the front corner rule fires: α from the corner (placed in the last chord) to the
+    # axle, at least this far behind it (0: off, the chord's newer half). A candidate, off
+    # (docs/estimator.md, "The front's corner").
+    front_corner_m: float = 0.0
     # Adaptive chord: where the trail is straight, α is read from a line fitted over up to
     # this much of it (per group; 0: off, the fixed chords above everywhere).
     straight_rear_m: float = 0.0
@@ -109,7 +113,8 @@ class EstimatorSettings:
         if int(self.front_alpha_average) != self.front_alpha_average or \
                 self.front_alpha_average < 0:
             raise ChugoError('estimator: front_alpha_average must be an integer >= 0')
-        for name in ('corner_rad', 'corner_margin_m', 'reverse_m', 'straight_rear_m',
+        for name in ('corner_rad', 'corner_margin_m', 'reverse_m', 'front_corner_m',
+                     'straight_rear_m',
                      'straight_middle_m', 'straight_front_m', 'straight_tol_m',
                      'straight_agree_rad'):
             value = getattr(self, name)
@@ -376,6 +381,8 @@ class ConfigurationEstimator:
             if s.corner_rad > 0.0 and forward and recent - older > s.corner_rad:
                 # A corner in the last chord: the newer half is the direction now.
                 alpha_front = recent
+                if s.front_corner_m > 0.0 and s.front_live:
+                    alpha_front = self._front_corner(trail, front_now, 2.0 * chord, recent)
             elif s.straight_front_m > s.front_chord_m and s.front_live:
                 alpha_front = self._straight_front(trail, front_now, alpha_front)
         else:
@@ -472,6 +479,30 @@ class ConfigurationEstimator:
         bx, bz = trail.at_xz(reach - chord / 2.0)
         return (math.atan2(fz - az, fx - ax), math.atan2(fz - bz, fx - bx),
                 math.atan2(bz - az, bx - ax))
+
+    def _front_corner(self, trail, front, chord: float, recent: float) -> float:
+        """Return the direction from a corner in the front axle's last ``chord`` to the axle.
+
+        The corner is placed where the direction from a trail point to the axle turns most
+        from the trail's direction over the half chord before that point, among points at
+        least ``front_corner_m`` behind the axle (1 mm apart); ``recent`` if none turns by
+        more than ``corner_rad``.
+        """
+        s = self.settings
+        fx, fz = front
+        lx, lz = trail.last()
+        reach = trail.length + math.hypot(fx - lx, fz - lz)
+        best, alpha = s.corner_rad, recent
+        d = s.front_corner_m
+        while d <= chord + 1e-9:
+            px, pz = trail.at_xz(reach - d)
+            ox, oz = trail.at_xz(reach - d - chord / 2.0)
+            new = math.atan2(fz - pz, fx - px)
+            turn = new - math.atan2(pz - oz, px - ox)
+            if turn > best:
+                best, alpha = turn, new
+            d += 0.001
+        return alpha
 
     def _corner_tangent(self, sigma: float, forward: bool) -> float | None:
         """Return α at ``sigma`` if an upward corner of the trail is near it, else None.
