@@ -166,8 +166,8 @@ def measured_topics_argv() -> list[str]:
     :func:`chugo_vehicle.eval.series.load_run`, and deleted: recording the rest of the graph
     (raw bridge outputs, odometry, diagnostics, clock, synthesised /tf) into it cost the
     recorder, and the control stack that writes its internal topics to DDS only while they
-    are read, CPU the lockstep loop shares (docs/performance.md, "Issue 12: what a
-    measurement records").
+    are read, CPU the lockstep loop shares (docs/performance.md, "Issue 12: what a measured
+    bag records").
     """
     from chugo_vehicle.eval.series import TOPICS
     return ['--record-topics', ','.join(TOPICS)]
