@@ -254,6 +254,51 @@ def test_sigint_right_after_a_burst_keeps_what_was_delivered(tmp_path, node_proc
     assert open_bag(output).message_count == 3000
 
 
+def test_a_topic_of_two_types_is_recorded_in_the_type_the_graph_reads(
+        tmp_path, node_process, probe_node):
+    """cmd_vel as a teleop's Twist beside the driver's TwistStamped, read as TwistStamped.
+
+    The contract subscribes cmd_vel as Twist; before 2026-12-25 a Twist publisher on the
+    topic kept it so and the commands that drove the graph went unrecorded.
+    """
+    from conftest import SESSION_DOMAIN_ID
+    from geometry_msgs.msg import Twist, TwistStamped
+    import rclpy
+    from rclpy.context import Context
+    node, spin = probe_node
+    output = tmp_path / 'run'
+    recorder = node_process('bag_recorder', *_recorder_args(output, ['cmd_vel']))
+    # a participant may hold one type per topic: the teleop is a participant of its own
+    teleop_context = Context()
+    rclpy.init(context=teleop_context, domain_id=SESSION_DOMAIN_ID)
+    teleop_node = rclpy.create_node('teleop', context=teleop_context)
+    teleop = teleop_node.create_publisher(Twist, 'cmd_vel', 10)
+    driver = node.create_publisher(TwistStamped, 'cmd_vel', 10)
+    taken = []
+    node.create_subscription(TwistStamped, 'cmd_vel', taken.append, 10)
+    # the graph's reader and the recorder, once it has switched to the type that reader takes
+    assert wait_for(lambda: driver.get_subscription_count() == 2, timeout=15, spin=spin), \
+        recorder.proc.stderr
+    for k in range(10):
+        msg = TwistStamped()
+        msg.header.stamp.sec = k + 1
+        msg.twist.linear.x = 0.1 * k
+        driver.publish(msg)
+        teleop.publish(Twist())
+        spin()
+    assert wait_for(lambda: len(taken) == 10, timeout=5, spin=spin)
+    time.sleep(0.3)
+    teleop_node.destroy_node()
+    rclpy.try_shutdown(context=teleop_context)
+    recorder.proc.send_signal(signal.SIGTERM)
+    code, _, err = recorder.stop()
+    assert code == 0, err
+    reader = open_bag(output)
+    (topic,) = reader.metadata.topics
+    assert (topic.name, topic.type_name) == ('/cmd_vel', 'geometry_msgs/msg/TwistStamped')
+    assert sum(1 for _ in reader.messages()) == 10
+
+
 def test_sim_time_log_times_are_the_clock_at_reception(tmp_path, ros_context, node_process):
     """Under use_sim_time a message logs the /clock received before it, batches or not.
 

@@ -266,6 +266,8 @@ class BagRecorder(Node):
             # a cmd_vel published as TwistStamped) must not make the topic look ambiguous
             types = sorted({info.topic_type for info in publishers})
             offered = [from_rclpy(info.qos_profile) for info in publishers]
+            # one type offered, or of several the one the graph's readers take
+            chosen = types[0] if len(types) == 1 else self._delivered_type(topic, types)
             current = self._recording.get(topic)
             if current is not None:
                 _, type_name, qos = current
@@ -274,15 +276,32 @@ class BagRecorder(Node):
                         self._subscribe(topic, type_name, subscription_profile(offered))
                     continue
                 if normalize_type_name(type_name) in {normalize_type_name(t) for t in types} \
+                        and (chosen is None or
+                             normalize_type_name(chosen) == normalize_type_name(type_name)) \
                         and compatible(qos, offered):
                     continue
-            if len(types) != 1:
+            if chosen is None:
                 self._skip(topic, f'has several types {types}')
                 continue
             try:
-                self._subscribe(topic, types[0], subscription_profile(offered))
+                self._subscribe(topic, chosen, subscription_profile(offered))
             except ChugoError as exc:
                 self._skip(topic, str(exc))
+
+    def _delivered_type(self, topic: str, types: list) -> str | None:
+        """Return the one of ``types`` (offered on ``topic``) that other nodes read, if one.
+
+        A topic published with two types (a teleop's ``Twist`` beside the driver's
+        ``TwistStamped`` on ``cmd_vel``) delivers each only to readers of the same type; the
+        one the graph's other readers take is what drives it, and what a bag should hold.
+        """
+        offered = {normalize_type_name(t): t for t in types}
+        read = {normalize_type_name(info.topic_type)
+                for info in self.get_subscriptions_info_by_topic(topic)
+                if (info.node_name, info.node_namespace) !=
+                (self.get_name(), self.get_namespace())}
+        both = sorted(set(offered) & read)
+        return offered[both[0]] if len(both) == 1 else None
 
     def _skip(self, topic: str, why: str):
         self._skipped.add(topic)
