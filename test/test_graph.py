@@ -293,6 +293,10 @@ def test_garbage_on_every_input_leaves_torques_finite_and_bounded(ros_context, t
     (['slope', '--angle', '95'], '--angle must be'),
     (['step', '--height', '-1'], '--height must be'),
     (['step', '--seed', '-3'], '--seed must be'),
+    (['step', '--record-topics', 'wheel_states'], '--record-topics needs --record'),
+    (['step', '--record', '/tmp/chugo_unused_bag', '--record-topics', ','], 'no topic given'),
+    (['step', '--record', '/tmp/chugo_unused_bag', '--record-topics', 'wheel states'],
+     'is not a topic name'),
 ])
 def test_bad_arguments_give_one_line_and_a_nonzero_exit(args, why):
     proc = subprocess.run(_chugo(*args), env=_chugo_env('args'), capture_output=True,
