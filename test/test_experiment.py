@@ -60,9 +60,11 @@ def _synthetic(tmp_path):
                                          'stalled'))
         results.append(EpisodeResult(EpisodeSpec('step', 'fixed', 'p', k), 'success'))
     results.append(EpisodeResult(EpisodeSpec('slope', 'fixed', 'p', 9), 'error', 'boom'))
-    # graph runs: sample 0's missed cycle is by design; a missed command is not
-    results[0].extra.update(missed_cycles='1', missed_cmd_vel='0')
-    results[1].extra.update(missed_cycles='1', missed_cmd_vel='1')
+    # graph runs: one in lockstep throughout, one that missed a command (sample 0 is
+    # stepped at once and not counted, so a missed cycle is one too)
+    results[0].extra.update(missed_cycles='0', missed_cmd_vel='0')
+    results[1].extra.update(missed_cycles='0', missed_cmd_vel='1')
+    results[2].extra.update(missed_cycles='1', missed_cmd_vel='0')
     return results
 
 
@@ -91,7 +93,7 @@ def test_aggregate_shape_and_known_numbers(tmp_path):
     path = write_report(tmp_path, doc, results, {'highest_step_m': {'fixed': 0.096}})
     text = path.read_text()
     assert '| slope | slip | proposed / fixed |' in text and '](step_limit.png)' in text
-    assert doc['left_lockstep'] == 1 and '1 graph runs left lockstep' in text
+    assert doc['left_lockstep'] == 2 and '2 graph runs left lockstep' in text
     assert (tmp_path / 'step_limit.png').stat().st_size > 0
 
 

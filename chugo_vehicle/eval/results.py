@@ -103,7 +103,9 @@ def left_lockstep(result) -> bool:
 
     The simulator waits ``lockstep_timeout_s`` of wall time for each sample's answer and
     then goes on without it, so on a host starved of CPU a graph run can differ from the
-    core engine's. Sample 0 is unanswered by design (one missed cycle).
+    core engine's. Sample 0 is unanswered by design; since 2026-12-25 ``chugo run`` steps
+    it at once (``first_sample_wait_s`` 0) and counts no missed cycle for it, so any missed
+    cycle is one.
     """
     extra = result.extra or {}
 
@@ -113,7 +115,7 @@ def left_lockstep(result) -> bool:
         except (TypeError, ValueError):
             return 0
 
-    return count('missed_cmd_vel') > 0 or count('missed_cycles') > 1
+    return count('missed_cmd_vel') > 0 or count('missed_cycles') > 0
 
 
 def aggregate(results: Sequence, *, scenarios: Sequence[str], modes: Sequence[str],
