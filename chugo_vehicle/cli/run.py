@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 
+from chugo_vehicle.bag.topics import resolve_topic
 from chugo_vehicle.core.errors import ChugoError
 from chugo_vehicle.core.kinematics import MODEL_NAMES
 from chugo_vehicle.graph.commands import default_profile, traction_mu
@@ -234,10 +235,12 @@ def _record_topics(args) -> tuple:
     for name in (n.strip() for n in args.record_topics.split(',')):
         if not name:
             continue
-        if not all(c.isalnum() or c in '_/' for c in name) or '//' in name:
-            raise ChugoError(f'--record-topics: {name!r} is not a topic name')
-        if name.lstrip('/') not in topics:
-            topics.append(name.lstrip('/'))
+        try:
+            name = resolve_topic(name).lstrip('/')     # the recorder's own name rule
+        except ChugoError:
+            raise ChugoError(f'--record-topics: {name!r} is not a topic name') from None
+        if name not in topics:
+            topics.append(name)
     if not topics:
         raise ChugoError('--record-topics: no topic given')
     return tuple(topics)
